@@ -1,0 +1,5 @@
+import sys
+
+from canloop.cli import main
+
+sys.exit(main())
