@@ -1,0 +1,67 @@
+"""Opening python-can buses from CLI options and python-can's own configuration.
+
+``interface``/``channel``/``bitrate`` given on the command line win; anything left as None is
+resolved by python-can itself (``CAN_INTERFACE``/``CAN_CHANNEL``/``CAN_BITRATE`` environment
+variables, then ``~/.canrc`` / ``can.ini`` config files). Without any configuration the bench
+uses the in-process ``virtual`` interface. Every failure becomes one CanloopError line.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from typing import Any
+
+import can
+
+from canloop.errors import CanloopError
+
+#: Interfaces the bench refuses: udp_multicast would put bench traffic on the network.
+FORBIDDEN_INTERFACES = frozenset({"udp_multicast"})
+DEFAULT_BITRATE = 500_000
+
+_virtual_ids = itertools.count()
+
+
+def private_virtual_channel(prefix: str = "canloop") -> str:
+    """A virtual channel name no other run in this process shares."""
+    return f"{prefix}-{os.getpid()}-{next(_virtual_ids)}"
+
+
+def open_bus(
+    interface: str | None = None,
+    channel: str | None = None,
+    bitrate: int | None = None,
+    **kwargs: Any,
+) -> can.BusABC:
+    """Open a bus; defaults to ``virtual`` when neither options nor python-can config say."""
+    if interface in FORBIDDEN_INTERFACES:
+        raise CanloopError(f"interface {interface!r} is not allowed on this bench")
+    try:
+        given = {k: v for k, v in (("interface", interface), ("channel", channel)) if v}
+        config = can.util.load_config(config=given)
+    except can.CanInterfaceNotImplementedError as error:
+        if interface is not None:
+            raise CanloopError(f"unknown CAN interface {interface!r}: {error}") from None
+        config = {}  # nothing configured anywhere: the embedded default below
+    resolved_interface = interface or config.get("interface") or "virtual"
+    resolved_channel = channel or config.get("channel")
+    if resolved_interface in FORBIDDEN_INTERFACES:
+        raise CanloopError(f"interface {resolved_interface!r} is not allowed on this bench")
+    if resolved_channel is None:
+        if resolved_interface != "virtual":
+            raise CanloopError(f"interface {resolved_interface!r} needs --channel")
+        resolved_channel = private_virtual_channel()
+    options: dict[str, Any] = dict(kwargs)
+    if resolved_interface == "virtual":
+        options.setdefault("preserve_timestamps", True)
+    elif resolved_interface != "socketcan":
+        options["bitrate"] = bitrate or config.get("bitrate") or DEFAULT_BITRATE
+    try:
+        return can.Bus(interface=resolved_interface, channel=resolved_channel, **options)
+    except can.CanInterfaceNotImplementedError as error:
+        raise CanloopError(f"unknown CAN interface {resolved_interface!r}: {error}") from None
+    except (can.CanError, OSError, ValueError) as error:
+        raise CanloopError(
+            f"cannot open {resolved_interface} channel {resolved_channel!r}: {error}"
+        ) from None

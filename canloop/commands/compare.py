@@ -1,0 +1,62 @@
+"""``canloop compare``: both controllers on the same scenario and seed; table and overlays."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from canloop.commands.sim import add_run_arguments, overrides
+from canloop.errors import CanloopError
+from canloop.interrupts import terminate_as_interrupt
+
+
+def add_subparser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "compare", help="run both laws on one scenario and seed; Markdown table and overlays",
+        description=__doc__,
+    )  # fmt: skip
+    add_run_arguments(parser)
+    parser.add_argument("--laws", default="lyapunov,smc", help="comma-separated laws")
+    parser.add_argument("-o", "--out", type=Path, help="output folder")
+    parser.set_defaults(func=_main)
+
+
+def _main(args: argparse.Namespace) -> int:
+    from canloop.metrics import metrics_markdown, metrics_text
+    from canloop.plots import plot_runs
+    from canloop.report import default_run_dir, write_run
+    from canloop.scenario import load_scenario
+    from canloop.sim import run_closed_loop
+
+    gains, options, plant = overrides(args)
+    laws = [law.strip() for law in args.laws.split(",") if law.strip()]
+    if not laws:
+        raise CanloopError("--laws is empty")
+    scenario = load_scenario(args.scenario)
+    out = args.out or default_run_dir(scenario.name, "compare")
+    results = {}
+    with terminate_as_interrupt():
+        for law in laws:
+            try:
+                result = run_closed_loop(
+                    scenario, law, gains=gains, options=options, plant_overrides=plant,
+                    fmi_version=args.fmi_version, steps=args.steps,
+                )  # fmt: skip
+            except ValueError as error:
+                raise CanloopError(str(error)) from None
+            write_run(out / law, result, plots=not args.no_plots)
+            results[law] = result
+            if not result.completed:
+                break
+    table = {law: r.metrics for law, r in results.items()}
+    title = f"{scenario.name}: " + " vs ".join(results)
+    (out / "comparison.md").write_text(metrics_markdown(table, title))
+    if not args.no_plots:
+        plot_runs({law: r.columns for law, r in results.items()}, out / "plots", title)
+    print(metrics_text(table), end="")
+    print(f"comparison: {out / 'comparison.md'}")
+    if not all(r.completed for r in results.values()) or len(results) < len(laws):
+        print("canloop: comparison interrupted; partial results written", file=sys.stderr)
+        return 130
+    return 0

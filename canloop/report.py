@@ -1,0 +1,55 @@
+"""Write a run folder (signals, metadata, metrics, plots) from a :class:`RunResult`."""
+
+from __future__ import annotations
+
+import platform
+import time
+from pathlib import Path
+
+from canloop import __version__
+from canloop.metrics import metrics_markdown
+from canloop.plots import plot_runs
+from canloop.runlog import write_json, write_signals
+from canloop.sim import RunResult
+
+
+def default_run_dir(scenario: str, law: str, root: Path = Path("runs")) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = root / f"{stamp}-{scenario}-{law}"
+    path, i = base, 1
+    while path.exists():
+        i += 1
+        path = base.with_name(f"{base.name}-{i}")
+    return path
+
+
+def write_run(folder: Path, result: RunResult, plots: bool = True) -> Path:
+    """Write everything of ``result`` into ``folder``; returns the folder."""
+    folder.mkdir(parents=True, exist_ok=True)
+    write_signals(folder, result.columns)
+    scenario = result.scenario
+    if scenario.source_text is not None:
+        (folder / "scenario.toml").write_text(scenario.source_text)
+    write_json(
+        folder / "run.json",
+        {
+            "canloop_version": __version__,
+            "python": platform.python_version(),
+            "scenario": scenario.name,
+            "scenario_file": str(scenario.source) if scenario.source else None,
+            "law": result.law,
+            "gains": result.gains,
+            "controller_options": result.options,
+            "plant_parameters": result.plant_parameters,
+            "quantized": result.quantized,
+            "completed": result.completed,
+            **result.meta,
+        },
+    )
+    write_json(folder / "metrics.json", result.metrics.as_dict())
+    status = "" if result.completed else " (INTERRUPTED: partial run)"
+    title = f"{scenario.name}, {result.law}{status}"
+    (folder / "metrics.md").write_text(metrics_markdown({result.law: result.metrics}, title))
+    if plots:
+        plot_runs({result.law: result.columns}, folder / "plots", title)
+    return folder
