@@ -38,3 +38,9 @@ def test_bad_signal_files_raise_one_line_errors(tmp_path: Path, content: str, me
 def test_missing_run_folder(tmp_path: Path) -> None:
     with pytest.raises(CanloopError, match="no such run"):
         read_signals(tmp_path / "nope")
+
+
+def test_every_column_is_documented() -> None:
+    doc = (Path(__file__).parents[1] / "docs" / "run_format.md").read_text()
+    for name, (unit, _) in COLUMNS.items():
+        assert f"| `{name}` | {unit or '–'} |" in doc, name

@@ -1,0 +1,165 @@
+"""Lyapunov-based path-following law of Alcalá et al. (eq. 8, after Dixon et al.).
+
+    v     = v_d cos(theta_e) - k1 xe
+    omega = omega_d - k2 v_d sinc(theta_e) ye - k3 theta_e          sinc(a) = sin(a) / a
+    phi   = atan(l omega / v)                                        (eq. 25, low-speed guard)
+
+With V = (k2/2)(xe^2 + ye^2) + theta_e^2/2 (eq. 9 with the k2 the paper drops) the closed loop
+gives V' = -k1 k2 xe^2 - k3 theta_e^2 <= 0 exactly when the errors are taken in the REAL-CAR
+frame (corrected eq. 5) -- the default here. The paper states the errors of eq. 3 (reference
+frame); option error_frame="reference" reproduces that, where V' has a sign-indefinite residual.
+The speed command is clipped to [speed_min, speed_max] (status bit3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from controllers.error_model import TrackingError, real_frame_errors, reference_frame_errors
+from controllers.status import ControllerStatus
+from controllers.steering import (
+    DEFAULT_GUARD_SPEED,
+    DEFAULT_STEERING_MAX,
+    steering_from_yaw_rate,
+)
+from controllers.types import Command, ReferenceSample, VehiclePose
+from controllers.validation import (
+    check_choice,
+    check_finite,
+    check_outputs_finite,
+    check_positive,
+    check_step_inputs,
+)
+
+# Paper, Section IV.A: gains tuned by trial and error.
+K1 = 0.9  # longitudinal error gain [1/s]
+K2 = 1.1  # lateral error gain [1/m^2]
+K3 = 3.0  # heading error gain [1/s]
+SPEED_MIN = 0.0  # [m/s]
+SPEED_MAX = 25.0  # CVC car top speed [m/s]
+ERROR_FRAMES = ("real", "reference")
+STEERING_SPEEDS = ("measured", "command")
+
+
+@dataclass(frozen=True, slots=True)
+class LyapunovGains:
+    """k1 [1/s], k2 [1/m^2], k3 [1/s] of eq. 8; all must be > 0."""
+
+    k1: float = K1
+    k2: float = K2
+    k3: float = K3
+
+    def __post_init__(self) -> None:
+        for name in ("k1", "k2", "k3"):
+            object.__setattr__(self, name, check_positive(f"gain {name}", getattr(self, name)))
+
+
+@dataclass(frozen=True, slots=True)
+class LyapunovOptions:
+    """error_frame: "real" (proof holds) | "reference" (paper's stated eq. 3 frame).
+
+    steering_max [rad], guard_speed [m/s] (steering.py), speed limits [m/s] of the command,
+    steering_speed: speed used in phi = atan(l w / v): "measured" (eq. 25's v_r) | "command".
+    """
+
+    error_frame: str = "real"
+    steering_max: float = DEFAULT_STEERING_MAX
+    guard_speed: float = DEFAULT_GUARD_SPEED
+    speed_min: float = SPEED_MIN
+    speed_max: float = SPEED_MAX
+    steering_speed: str = "measured"
+
+    def __post_init__(self) -> None:
+        check_choice("option error_frame", self.error_frame, ERROR_FRAMES)
+        check_choice("option steering_speed", self.steering_speed, STEERING_SPEEDS)
+        for name in ("steering_max", "guard_speed"):
+            object.__setattr__(self, name, check_positive(f"option {name}", getattr(self, name)))
+        for name in ("speed_min", "speed_max"):
+            object.__setattr__(self, name, check_finite(f"option {name}", getattr(self, name)))
+        if self.speed_max <= self.speed_min:
+            raise ValueError(
+                f"option speed_max ({self.speed_max}) must be > speed_min ({self.speed_min})"
+            )
+
+
+def sinc(angle: float) -> float:
+    """sin(a)/a with sinc(0) = 1 (series below 1e-4 rad, exact to double precision)."""
+    if abs(angle) < 1e-4:
+        return 1.0 - angle * angle / 6.0
+    return math.sin(angle) / angle
+
+
+def lyapunov_law(
+    error: TrackingError, v_d: float, omega_d: float, gains: LyapunovGains
+) -> tuple[float, float]:
+    """Eq. 8: (v [m/s], omega [rad/s]) from the errors and the reference v_d, omega_d."""
+    v = v_d * math.cos(error.theta_e) - gains.k1 * error.xe
+    omega = omega_d - gains.k2 * v_d * sinc(error.theta_e) * error.ye - gains.k3 * error.theta_e
+    return v, omega
+
+
+class LyapunovController:
+    """Eq. 8 + eq. 25 as a sampled controller. Stateless apart from the logged internals."""
+
+    law = "lyapunov"
+
+    def __init__(
+        self,
+        wheelbase: float = 1.794,
+        gains: LyapunovGains | None = None,
+        options: LyapunovOptions | None = None,
+    ) -> None:
+        self.wheelbase = check_positive("wheelbase", wheelbase)
+        self.gains = gains if gains is not None else LyapunovGains()
+        self.options = options if options is not None else LyapunovOptions()
+        self._errors_of = (
+            real_frame_errors if self.options.error_frame == "real" else reference_frame_errors
+        )
+        self._internals: dict[str, float] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the last step (the law itself has no memory)."""
+        self._internals = dict.fromkeys(
+            ("xe", "ye", "theta_e", "s1", "s2", "omega_cmd", "v_cmd", "status"), 0.0
+        )
+
+    @property
+    def internals(self) -> dict[str, float]:
+        """Errors in the law's frame, s1 = s2 = 0, omega_cmd, v_cmd, status bits."""
+        return dict(self._internals)
+
+    def step(self, measurement: VehiclePose, reference: ReferenceSample, dt: float) -> Command:
+        """One sample: errors -> eq. 8 -> speed clip -> eq. 25 steering."""
+        check_step_inputs(measurement, reference, dt)
+        options = self.options
+        error = self._errors_of(measurement, reference)
+        v, omega = lyapunov_law(error, reference.speed, reference.yaw_rate, self.gains)
+
+        status = ControllerStatus.OK
+        speed_cmd = min(max(v, options.speed_min), options.speed_max)
+        if speed_cmd != v:
+            status |= ControllerStatus.SPEED_ANTI_WINDUP
+        turning_speed = measurement.speed if options.steering_speed == "measured" else speed_cmd
+        steering = steering_from_yaw_rate(
+            omega, turning_speed, self.wheelbase, options.steering_max, options.guard_speed
+        )
+        if steering.speed_guard_active:
+            status |= ControllerStatus.SPEED_GUARD
+        if steering.saturated:
+            status |= ControllerStatus.STEERING_SATURATED
+
+        internals = {
+            "xe": error.xe,
+            "ye": error.ye,
+            "theta_e": error.theta_e,
+            "s1": 0.0,
+            "s2": 0.0,
+            "omega_cmd": omega,
+            "v_cmd": speed_cmd,
+            "status": float(status),
+        }
+        check_outputs_finite(self.law, internals)
+        self._internals = internals
+        return Command(steering.steering_angle, speed_cmd)
