@@ -589,7 +589,8 @@ class Codec:
             float(values["sample_period"]),
         )
 
-    def _round_trip(self, kind: SampleKind, frames: Iterable[can.Message]) -> SampleValue:
+    def decode_own(self, kind: SampleKind, frames: Iterable[can.Message]) -> SampleValue:
+        """What a receiver decodes from frames this codec encoded (no counter state)."""
         signals_by_message: dict[str, dict[str, float]] = {}
         for frame in frames:
             decoded = self.decode_stateless(frame)
@@ -600,7 +601,7 @@ class Codec:
 
     def quantize_pose(self, pose: VehiclePose, *, saturate: bool = False) -> VehiclePose:
         """The pose a receiver decodes after ``encode_pose`` (encode -> decode via cantools)."""
-        value = self._round_trip(SampleKind.POSE, self.encode_pose(pose, 0, saturate=saturate))
+        value = self.decode_own(SampleKind.POSE, self.encode_pose(pose, 0, saturate=saturate))
         assert isinstance(value, VehiclePose)
         return value
 
@@ -609,14 +610,14 @@ class Codec:
     ) -> ReferenceSample:
         """The reference a receiver decodes after ``encode_reference``."""
         frames = self.encode_reference(ref, 0, saturate=saturate)
-        value = self._round_trip(SampleKind.REFERENCE, frames)
+        value = self.decode_own(SampleKind.REFERENCE, frames)
         assert isinstance(value, ReferenceSample)
         return value
 
     def quantize_command(self, cmd: Command, *, saturate: bool = False) -> Command:
         """The command a receiver decodes after ``encode_command``."""
         frame = self.encode_command(cmd, ControlMode.TRACKING, 0, saturate=saturate)
-        value = self._round_trip(SampleKind.COMMAND, [frame])
+        value = self.decode_own(SampleKind.COMMAND, [frame])
         assert isinstance(value, CommandSample)
         return value.command
 
@@ -625,7 +626,7 @@ class Codec:
     ) -> dict[str, float]:
         """The diagnostics a receiver decodes after ``encode_diagnostics``."""
         frames = self.encode_diagnostics(internals, 0, saturate=saturate)
-        value = self._round_trip(SampleKind.DIAGNOSTICS, frames)
+        value = self.decode_own(SampleKind.DIAGNOSTICS, frames)
         assert isinstance(value, dict)
         return value
 
