@@ -102,6 +102,7 @@ VARIABLES: tuple[Variable, ...] = (
     Variable("y0", "Real", "parameter", 0.0, "m", "Initial y"),
     Variable("yaw0", "Real", "parameter", 0.0, "rad", "Initial yaw"),
     Variable("speed0", "Real", "parameter", 0.0, "m/s", "Initial speed"),
+    Variable("steering0", "Real", "parameter", 0.0, "rad", "Initial actual steering angle"),
 )
 
 BY_NAME: dict[str, Variable] = {v.name: v for v in VARIABLES}

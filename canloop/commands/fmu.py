@@ -1,0 +1,108 @@
+"""``canloop fmu``: build, describe and export the vehicle plant FMU."""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+from pathlib import Path
+
+from canloop.errors import CanloopError
+
+_VERSION_CHOICES = ("2", "3", "all")
+
+
+def _versions(choice: str) -> tuple[int, ...]:
+    return (2, 3) if choice == "all" else (int(choice),)
+
+
+def _build(args: argparse.Namespace) -> int:
+    from fmu.build import BuildError, build_fmu, cached_fmu_path, ensure_fmu
+
+    for version in _versions(args.fmi_version):
+        try:
+            path = (
+                build_fmu(version, cached_fmu_path(version).parent)
+                if args.force
+                else ensure_fmu(version)
+            )
+        except BuildError as error:
+            raise CanloopError(str(error).splitlines()[0]) from error
+        print(f"FMI {version}.0: {path}")
+    return 0
+
+
+def _format_start(value: float | int | bool | None) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return f"{value:g}"
+
+
+def _info(args: argparse.Namespace) -> int:
+    from fmu import model_description
+    from fmu.variables import VARIABLES, value_reference
+
+    version = int(args.fmi_version)
+    print(
+        f"{model_description.MODEL_IDENTIFIER} (FMI {version}.0 co-simulation), "
+        f"token {model_description.instantiation_token()}"
+    )
+    print(model_description.MODEL_DESCRIPTION)
+    for causality, title in (("input", "Inputs"), ("output", "Outputs"),
+                             ("parameter", "Parameters")):  # fmt: skip
+        print(f"\n{title}:")
+        print(f"  {'vr':>3}  {'name':<26} {'type':<8} {'unit':<9} {'start':>10}  description")
+        for variable in VARIABLES:
+            if variable.causality != causality:
+                continue
+            kind = variable.kind if version == 2 else {"Real": "Float64", "Integer": "Int32"}.get(
+                variable.kind, variable.kind
+            )
+            print(
+                f"  {value_reference(variable.name):>3}  {variable.name:<26} {kind:<8} "
+                f"{variable.unit or '-':<9} {_format_start(variable.start):>10}  "
+                f"{variable.description}"
+            )
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from fmu.build import BuildError, ensure_fmu
+
+    out_dir = Path(args.output)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise CanloopError(f"{out_dir} exists and is not a directory")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise CanloopError(f"cannot create {out_dir}: {error.strerror}") from error
+    for version in _versions(args.fmi_version):
+        try:
+            source = ensure_fmu(version)
+        except BuildError as error:
+            raise CanloopError(str(error).splitlines()[0]) from error
+        target = out_dir / source.name
+        shutil.copyfile(source, target)
+        print(f"FMI {version}.0: {target}")
+    return 0
+
+
+def add_subparser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``canloop fmu {build,info,export}``."""
+    parser = subparsers.add_parser("fmu", help="build, describe and export the plant FMU")
+    commands = parser.add_subparsers(dest="fmu_command", metavar="ACTION", required=True)
+
+    build = commands.add_parser("build", help="compile the FMU(s) into the cache")
+    build.add_argument("--fmi-version", choices=_VERSION_CHOICES, default="all")
+    build.add_argument("--force", action="store_true", help="rebuild even if cached")
+    build.set_defaults(func=_build)
+
+    info = commands.add_parser("info", help="list the FMU's variables and parameters")
+    info.add_argument("--fmi-version", choices=("2", "3"), default="2")
+    info.set_defaults(func=_info)
+
+    export = commands.add_parser("export", help="write the FMU(s) for other FMI tools")
+    export.add_argument("-o", "--output", required=True, help="output directory")
+    export.add_argument("--fmi-version", choices=_VERSION_CHOICES, default="all")
+    export.set_defaults(func=_export)

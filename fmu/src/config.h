@@ -1,0 +1,26 @@
+/* Model-specific configuration of the VehiclePlant FMU (Reference-FMUs style config.h). */
+#ifndef CONFIG_H
+#define CONFIG_H
+
+#include "variables.h"
+
+#define MODEL_IDENTIFIER VehiclePlant
+
+/* Plant model variants (parameter "model"). */
+#define MODEL_KINEMATIC 0
+#define MODEL_DYNAMIC 1
+
+/* Layers of the Ziggurat normal sampler (a power of two, the low bits of a draw pick one). */
+#define ZIGGURAT_LAYERS 256
+
+/* Relative tolerance for a + b == wheelbase in the dynamic model. */
+#define GEOMETRY_RELATIVE_TOLERANCE 1e-6
+
+/* A communication step differing from a whole number of integration steps by less than this
+ * fraction of an integration step gets no extra (vanishing) sub-step. */
+#define SUBSTEP_ROUNDING 1e-9
+
+/* Length of the error-message buffer passed to the model functions. */
+#define MODEL_ERROR_LENGTH 256
+
+#endif /* CONFIG_H */

@@ -1,0 +1,88 @@
+/* The vehicle plant model: variables, continuous state, PRNG, and the functions the FMI
+ * plumbing (instance.c) calls. Independent of the FMI version. */
+#ifndef MODEL_H
+#define MODEL_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "config.h"
+
+/* All FMI variables by name, generated from fmu/variables.py (see variables.h). */
+typedef struct {
+#define X(name, start) double name;
+    REAL_INPUTS(X)
+    REAL_OUTPUTS(X)
+    REAL_PARAMETERS(X)
+#undef X
+#define X(name, start) int32_t name;
+    INTEGER_PARAMETERS(X)
+#undef X
+#define X(name, start) bool name;
+    BOOLEAN_PARAMETERS(X)
+#undef X
+} Variables;
+
+/* Continuous state. x, y: rear-axle centre [m]; yaw: unwrapped [rad]; speed: longitudinal
+ * [m/s]; steering: actual front steering angle [rad]; lateral_velocity_cog [m/s] and
+ * yaw_rate [rad/s]: the dynamic single-track states (unused by the kinematic model). */
+typedef struct {
+    double x, y, yaw, speed, steering, lateral_velocity_cog, yaw_rate;
+} PlantState;
+
+/* xoshiro256** state (Blackman & Vigna), seeded through splitmix64. */
+typedef struct {
+    uint64_t s[4];
+} Prng;
+
+/* Everything an FMU state snapshot has to restore. */
+typedef struct {
+    double time;
+    Variables var;
+    PlantState state;
+    Prng prng;
+} ModelData;
+
+/* Ziggurat tables (Marsaglia & Tsang 2000), constant per instance. */
+typedef struct {
+    double width[ZIGGURAT_LAYERS];         /* layer width / 2^53 */
+    double density[ZIGGURAT_LAYERS + 1];   /* exp(-x_i^2 / 2) at the layer edges */
+    uint64_t inner[ZIGGURAT_LAYERS];       /* 2^53 * x_{i+1} / x_i: fast-accept threshold */
+} ZigguratTables;
+
+typedef enum {
+    ROLE_NONE,        /* no such value reference for this type */
+    ROLE_INDEPENDENT, /* time */
+    ROLE_INPUT,
+    ROLE_OUTPUT,
+    ROLE_PARAMETER
+} VariableRole;
+
+void ziggurat_init(ZigguratTables *tables);
+
+/* Start values of all variables, time 0. */
+void model_set_start_values(ModelData *m);
+
+/* Checks the parameters, sets the initial state from them, seeds the PRNG and computes the
+ * outputs (first sensor-noise sample). Returns false and a message on invalid parameters. */
+bool model_initialize(ModelData *m, const ZigguratTables *tables, char *error, size_t length);
+
+/* Advances the plant by step_size [s] with the inputs held; updates the outputs (new
+ * sensor-noise sample). On failure m is unchanged and a message is returned. */
+bool model_do_step(ModelData *m, const ZigguratTables *tables, double step_size, char *error,
+                   size_t length);
+
+VariableRole model_real_role(unsigned int vr);
+VariableRole model_integer_role(unsigned int vr);
+VariableRole model_boolean_role(unsigned int vr);
+const char *model_variable_name(unsigned int vr);
+
+bool model_get_real(const ModelData *m, unsigned int vr, double *value);
+bool model_set_real(ModelData *m, unsigned int vr, double value);
+bool model_get_integer(const ModelData *m, unsigned int vr, int32_t *value);
+bool model_set_integer(ModelData *m, unsigned int vr, int32_t value);
+bool model_get_boolean(const ModelData *m, unsigned int vr, bool *value);
+bool model_set_boolean(ModelData *m, unsigned int vr, bool value);
+
+#endif /* MODEL_H */
