@@ -28,13 +28,11 @@ def private_virtual_channel(prefix: str = "canloop") -> str:
     return f"{prefix}-{os.getpid()}-{next(_virtual_ids)}"
 
 
-def open_bus(
-    interface: str | None = None,
-    channel: str | None = None,
-    bitrate: int | None = None,
-    **kwargs: Any,
-) -> can.BusABC:
-    """Open a bus; defaults to ``virtual`` when neither options nor python-can config say."""
+def resolve_bus_config(
+    interface: str | None = None, channel: str | None = None
+) -> tuple[str, str]:
+    """(interface, channel) from the arguments, else python-can's config, else a private
+    ``virtual`` channel; every bus of one run is opened with the result."""
     if interface in FORBIDDEN_INTERFACES:
         raise CanloopError(f"interface {interface!r} is not allowed on this bench")
     try:
@@ -52,11 +50,22 @@ def open_bus(
         if resolved_interface != "virtual":
             raise CanloopError(f"interface {resolved_interface!r} needs --channel")
         resolved_channel = private_virtual_channel()
+    return resolved_interface, str(resolved_channel)
+
+
+def open_bus(
+    interface: str | None = None,
+    channel: str | None = None,
+    bitrate: int | None = None,
+    **kwargs: Any,
+) -> can.BusABC:
+    """Open a bus; defaults to ``virtual`` when neither options nor python-can config say."""
+    resolved_interface, resolved_channel = resolve_bus_config(interface, channel)
     options: dict[str, Any] = dict(kwargs)
     if resolved_interface == "virtual":
         options.setdefault("preserve_timestamps", True)
     elif resolved_interface != "socketcan":
-        options["bitrate"] = bitrate or config.get("bitrate") or DEFAULT_BITRATE
+        options["bitrate"] = bitrate or DEFAULT_BITRATE
     try:
         return can.Bus(interface=resolved_interface, channel=resolved_channel, **options)
     except can.CanInterfaceNotImplementedError as error:

@@ -20,13 +20,13 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
-from controllers.error_model import reference_frame_errors
-from controllers.registry import make_controller
 
 from canloop.errors import CanloopError
 from canloop.metrics import RunMetrics, compute_metrics
 from canloop.runlog import COLUMNS, SignalLog
 from canloop.scenario import Scenario
+from controllers.error_model import reference_frame_errors
+from controllers.registry import Controller, make_controller
 from controllers.types import Command, ReferenceSample, VehiclePose
 from fmu.variables import BY_NAME
 
@@ -69,7 +69,23 @@ def wheelbase_of(params: Mapping[str, float | int | bool]) -> float:
     return float(params.get("wheelbase", BY_NAME["wheelbase"].start))
 
 
-def _row(
+def resolve_controller(
+    scenario: Scenario,
+    law: str,
+    gains: Mapping[str, float] | None,
+    options: Mapping[str, object] | None,
+    params: Mapping[str, float | int | bool],
+) -> tuple[Controller, dict[str, float], dict[str, object]]:
+    """The controller of a run: scenario gains/options, then overrides; the plant's wheelbase."""
+    merged_gains = {**scenario.gains.get(law, {}), **(gains or {})}
+    merged_options = {**scenario.controller_options.get(law, {}), **(options or {})}
+    controller = make_controller(
+        law, wheelbase=wheelbase_of(params), gains=merged_gains, options=merged_options
+    )
+    return controller, merged_gains, merged_options
+
+
+def log_row(
     t: float,
     truth: VehiclePose,
     meas: VehiclePose,
@@ -90,7 +106,7 @@ def _row(
     ]  # fmt: skip
 
 
-assert len(COLUMNS) == 31, "keep _row in step with runlog.COLUMNS"
+assert len(COLUMNS) == 31, "keep log_row in step with runlog.COLUMNS"
 
 
 def run_closed_loop(
@@ -115,11 +131,9 @@ def run_closed_loop(
     n = len(reference) if steps is None else min(steps, len(reference))
     if scenario.duration is not None:
         n = min(n, round(scenario.duration / ts))
-    merged_gains = {**scenario.gains.get(law, {}), **(gains or {})}
-    merged_options = {**scenario.controller_options.get(law, {}), **(options or {})}
     params = plant_parameters(scenario, plant_overrides)
-    controller = make_controller(
-        law, wheelbase=wheelbase_of(params), gains=merged_gains, options=merged_options
+    controller, merged_gains, merged_options = resolve_controller(
+        scenario, law, gains, options, params
     )
     if plant_factory is None:
         from fmu.plant import Plant
@@ -145,9 +159,11 @@ def run_closed_loop(
                 meas = codec.quantize_pose(meas)
                 ref = codec.quantize_reference(ref)
             cmd = controller.step(meas, ref, ts)
-            if codec is not None:
-                cmd = codec.quantize_command(cmd)
-            log.append(np.array(_row(t, plant.truth(), meas, ref, cmd, controller.internals)))
+            internals = controller.internals
+            if codec is not None:  # what the controller node puts on the bus
+                cmd = codec.quantize_command(cmd, saturate=True)
+                internals = {**internals, **codec.quantize_diagnostics(internals, saturate=True)}
+            log.append(np.array(log_row(t, plant.truth(), meas, ref, cmd, internals)))
             plant.set_command(cmd.steering_angle, cmd.speed)
             plant.do_step(ts)
         completed = True

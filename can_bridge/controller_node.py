@@ -1,0 +1,153 @@
+"""The controller as a CAN node: pose + reference of sample k in, command + diagnostics out.
+
+A python-can ``Listener``: feed it every received frame (from a ``Notifier`` thread, or from a
+lockstep driver that drains the bus). Frames go through the codec's E2E checks; rejected ones
+are counted by reason and never reach the control law. When the pose and the reference of one
+sample (same alive counter) are both complete, the law runs once and the command and the
+diagnostics of that sample go out with the same counter.
+
+Watchdog: ``check_inputs(now)`` commands a safe stop (mode SAFE_STOP, speed 0, steering held)
+when no complete input sample arrived for more than ``stale_samples`` periods.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import can
+
+from can_bridge.codec import (
+    Codec,
+    ControlMode,
+    DiagnosticStatus,
+    Rejection,
+    RunState,
+    Sample,
+    SampleAssembler,
+    SampleKind,
+)
+from controllers.registry import Controller
+from controllers.types import Command, ReferenceSample, VehiclePose
+
+STALE_SAMPLES = 3
+
+
+@dataclass
+class ControllerNodeStats:
+    """What the node reports at the end of a run."""
+
+    samples: int = 0
+    safe_stop_commands: int = 0
+    listener_errors: list[str] = field(default_factory=list)
+    finished: bool = False
+
+
+class ControllerNode(can.Listener):
+    """Runs ``controller`` on every complete (pose, reference) sample received."""
+
+    def __init__(
+        self,
+        controller: Controller,
+        send: Callable[[can.Message], None],
+        ts: float,
+        *,
+        codec: Codec | None = None,
+        stale_samples: int = STALE_SAMPLES,
+        clock: Callable[[], float] | None = None,
+    ) -> None:
+        self.controller = controller
+        self.send = send
+        self.ts = ts
+        self.codec = codec if codec is not None else Codec()
+        self.assembler = SampleAssembler(self.codec)
+        self.stale_samples = stale_samples
+        self.clock = clock
+        self.stats = ControllerNodeStats()
+        self._pose: Sample | None = None
+        self._reference: Sample | None = None
+        self._last_input: float | None = None
+        self._last_counter = 0
+        self._last_steering = 0.0
+
+    # --- can.Listener ----------------------------------------------------------------------
+
+    def on_message_received(self, msg: can.Message) -> None:
+        decoded = self.codec.decode(msg)
+        if isinstance(decoded, Rejection):
+            return  # counted in self.codec.rejections
+        if self.codec.kind_of(decoded.message_name) in (SampleKind.COMMAND, SampleKind.DIAGNOSTICS):
+            return  # our own answers, seen by a bus that receives its own frames
+        sample = self.assembler.add(decoded)
+        if sample is None:
+            return
+        if sample.kind is SampleKind.POSE:
+            self._pose = sample
+        elif sample.kind is SampleKind.REFERENCE:
+            self._reference = sample
+        elif sample.kind is SampleKind.BENCH:
+            state = sample.value.run_state  # type: ignore[union-attr]
+            if state in (RunState.FINISHED, RunState.ABORTED):
+                self.stats.finished = True
+            elif state is RunState.RUNNING and self.stats.finished:
+                self.stats.finished = False
+            return
+        if (
+            self._pose is not None
+            and self._reference is not None
+            and self._pose.counter == self._reference.counter
+        ):
+            pose, reference = self._pose, self._reference
+            self._pose = self._reference = None
+            self._respond(pose, reference)
+
+    def on_error(self, exc: Exception) -> None:
+        """python-can stops delivering to a listener that raises: record, keep going."""
+        self.stats.listener_errors.append(f"{type(exc).__name__}: {exc}")
+
+    # --- control -----------------------------------------------------------------------------
+
+    def _respond(self, pose: Sample, reference: Sample) -> None:
+        measurement = pose.value
+        ref = reference.value
+        assert isinstance(measurement, VehiclePose) and isinstance(ref, ReferenceSample)
+        command = self.controller.step(measurement, ref, self.ts)
+        self._last_input = self._now(pose.timestamp)
+        self._last_counter = pose.counter
+        self._last_steering = command.steering_angle
+        self.stats.samples += 1
+        self._emit(command, ControlMode.TRACKING, self.controller.internals, pose.counter,
+                   pose.timestamp)  # fmt: skip
+
+    def _emit(
+        self,
+        command: Command,
+        mode: ControlMode,
+        internals: dict[str, float],
+        counter: int,
+        timestamp: float,
+    ) -> None:
+        frames = [
+            self.codec.encode_command(command, mode, counter, saturate=True),
+            *self.codec.encode_diagnostics(internals, counter, saturate=True),
+        ]
+        for frame in frames:
+            frame.timestamp = timestamp
+            self.send(frame)
+
+    def _now(self, fallback: float) -> float:
+        return self.clock() if self.clock is not None else fallback
+
+    def check_inputs(self, now: float) -> bool:
+        """Watchdog: send a safe-stop command if inputs are stale; True if it did."""
+        if self._last_input is None or self.stats.finished:
+            return False
+        if now - self._last_input <= self.stale_samples * self.ts:
+            return False
+        self._last_counter = (self._last_counter + 1) % 16
+        internals = dict(self.controller.internals)
+        internals["status"] = float(int(internals.get("status", 0)) | DiagnosticStatus.INPUTS_STALE)
+        safe = Command(self._last_steering, 0.0)
+        self.stats.safe_stop_commands += 1
+        self._emit(safe, ControlMode.SAFE_STOP, internals, self._last_counter, now)
+        return True

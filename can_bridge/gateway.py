@@ -1,0 +1,209 @@
+"""The plant side of the bench: runs the plant FMU, publishes pose/motion and reference frames
+each sample, applies the commands it receives.
+
+Per sample k (counter c = k mod 16)::
+
+    publish(k)   BenchControl(k, RUNNING) + VehiclePose/Motion/Steering + Reference* frames
+    ...          the controller answers with ControlCommand + diagnostics, counter c
+    advance(k)   choose the command (below), log row k, plant.do_step(Ts)
+
+Command choice. Lockstep: the command of sample k (counter c). Real time: the latest valid
+command, if it is younger than ``stale_samples`` periods. A missing command holds the last
+applied one; after more than ``stale_samples`` samples without a valid command, or on a
+command in SAFE_STOP mode, the plant goes to its safe stop -- speed set-point 0 (the plant's
+deceleration limit applies), steering held -- and stays there for the rest of the run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import can
+import numpy as np
+
+from can_bridge.codec import (
+    Codec,
+    CommandSample,
+    ControlMode,
+    DiagnosticStatus,
+    Rejection,
+    RunState,
+    SampleAssembler,
+    SampleKind,
+    sample_counter,
+)
+from canloop.runlog import SignalLog
+from canloop.sim import PlantLike, log_row
+from controllers.reference import ReferenceTrajectory
+from controllers.types import Command, ReferenceSample, VehiclePose
+
+STALE_SAMPLES = 3
+_NO_INTERNALS = {"xe": math.nan, "ye": math.nan, "theta_e": math.nan, "s1": math.nan,
+                 "s2": math.nan, "omega_cmd": math.nan, "status": math.nan}  # fmt: skip
+
+
+@dataclass
+class Received:
+    """A command or diagnostics sample as received: value, counter, arrival time."""
+
+    value: object
+    counter: int
+    arrival: float
+
+
+@dataclass
+class GatewayStats:
+    samples: int = 0
+    missed_commands: int = 0
+    controller_safe_stops: int = 0
+    safe_stop_at: float | None = None
+    safe_stop_reason: str = ""
+    listener_errors: list[str] = field(default_factory=list)
+
+
+class PlantGateway(can.Listener):
+    """Plant FMU <-> CAN frames; also writes the run's signal log (it alone knows the truth)."""
+
+    def __init__(
+        self,
+        plant: PlantLike,
+        reference: ReferenceTrajectory,
+        ts: float,
+        send: Callable[[can.Message], None],
+        log: SignalLog,
+        *,
+        codec: Codec | None = None,
+        stale_samples: int = STALE_SAMPLES,
+    ) -> None:
+        self.plant = plant
+        self.reference = reference
+        self.ts = ts
+        self.send = send
+        self.log = log
+        self.codec = codec if codec is not None else Codec()
+        self.assembler = SampleAssembler(self.codec)
+        self.stale_samples = stale_samples
+        self.stats = GatewayStats()
+        self.commands: dict[int, Received] = {}
+        self.diagnostics: dict[int, Received] = {}
+        self.latest_command: Received | None = None
+        self._last_used: Received | None = None
+        self._applied = Command(0.0, 0.0)
+        self._since_valid = 0
+        self._safe_stop = False
+        self._published: tuple[VehiclePose, VehiclePose, ReferenceSample] | None = None
+
+    # --- sample k out ------------------------------------------------------------------------
+
+    def publish(self, k: int, timestamp: float) -> None:
+        """Send the heartbeat, pose and reference frames of sample k."""
+        c = sample_counter(k)
+        truth = self.plant.truth()
+        pose_frames = self.codec.encode_pose(self.plant.measurement(), c)
+        ref_frames = self.codec.encode_reference(self.reference.sample(k), c)
+        bench = self.codec.encode_bench_control(k, RunState.RUNNING, self.ts)
+        measured = self.codec.decode_own(SampleKind.POSE, pose_frames)
+        reference = self.codec.decode_own(SampleKind.REFERENCE, ref_frames)
+        assert isinstance(measured, VehiclePose) and isinstance(reference, ReferenceSample)
+        self._published = (truth, measured, reference)
+        self.commands.pop(c, None)
+        self.diagnostics.pop(c, None)
+        for frame in (bench, *pose_frames, *ref_frames):
+            frame.timestamp = timestamp
+            self.send(frame)
+
+    def finish(self, timestamp: float, state: RunState = RunState.FINISHED) -> None:
+        """Tell the controller the run is over (it then stops its watchdog and may exit)."""
+        frame = self.codec.encode_bench_control(self.stats.samples, state, self.ts)
+        frame.timestamp = timestamp
+        self.send(frame)
+
+    # --- answers in --------------------------------------------------------------------------
+
+    def on_message_received(self, msg: can.Message, arrival: float | None = None) -> None:
+        decoded = self.codec.decode(msg)
+        if isinstance(decoded, Rejection):
+            return  # counted in self.codec.rejections
+        kind = self.codec.kind_of(decoded.message_name)
+        if kind not in (SampleKind.COMMAND, SampleKind.DIAGNOSTICS):
+            return  # pose/reference/bench frames seen on a bus that echoes its own frames
+        sample = self.assembler.add(decoded)
+        if sample is None:
+            return
+        received = Received(sample.value, sample.counter, msg.timestamp if arrival is None
+                            else arrival)  # fmt: skip
+        if kind is SampleKind.COMMAND:
+            self.commands[sample.counter] = received
+            self.latest_command = received
+        else:
+            self.diagnostics[sample.counter] = received
+
+    def on_error(self, exc: Exception) -> None:
+        self.stats.listener_errors.append(f"{type(exc).__name__}: {exc}")
+
+    def answered(self, k: int) -> bool:
+        """Lockstep: have the command and the diagnostics of sample k arrived?"""
+        c = sample_counter(k)
+        return c in self.commands and c in self.diagnostics
+
+    # --- apply and step ----------------------------------------------------------------------
+
+    def advance(self, k: int, *, lockstep: bool, now: float | None = None) -> None:
+        """Choose the command for sample k, log row k, step the plant by Ts."""
+        if self._published is None:
+            raise RuntimeError("advance() before publish()")
+        truth, measured, reference = self._published
+        c = sample_counter(k)
+        if lockstep:
+            received = self.commands.get(c)
+        else:
+            received = self.latest_command
+            stale = now is not None and received is not None and (
+                now - received.arrival > self.stale_samples * self.ts
+            )
+            if stale:
+                received = None
+        diagnostics = self.diagnostics.get(c) if received is None else (
+            self.diagnostics.get(received.counter))  # fmt: skip
+        if received is not None and received is not self._last_used:
+            self._last_used = received
+            command_sample = received.value
+            assert isinstance(command_sample, CommandSample)
+            self._since_valid = 0
+            if command_sample.mode is ControlMode.SAFE_STOP:
+                self.stats.controller_safe_stops += 1
+                self._enter_safe_stop(k, "controller commanded a safe stop")
+            elif not self._safe_stop:
+                self._applied = command_sample.command
+        else:
+            self._since_valid += 1
+            self.stats.missed_commands += 1
+            if self._since_valid > self.stale_samples:
+                self._enter_safe_stop(k, f"no valid command for {self._since_valid} samples")
+        internals = dict(_NO_INTERNALS)
+        if diagnostics is not None:
+            internals.update(diagnostics.value)  # type: ignore[arg-type]
+        if self._safe_stop:
+            status = 0 if math.isnan(internals["status"]) else int(internals["status"])
+            internals["status"] = float(status | DiagnosticStatus.PLANT_SAFE_STOP)
+        command = self._applied
+        self.log.append(np.array(log_row(k * self.ts, truth, measured, reference, command,
+                                         internals)))  # fmt: skip
+        self.plant.set_command(command.steering_angle, command.speed)
+        self.plant.do_step(self.ts)
+        self.stats.samples += 1
+        self._published = None
+
+    def _enter_safe_stop(self, k: int, reason: str) -> None:
+        if self._safe_stop:
+            return
+        self._safe_stop = True
+        self.stats.safe_stop_at = k * self.ts
+        self.stats.safe_stop_reason = reason
+        self._applied = Command(self._applied.steering_angle, 0.0)
+
+    @property
+    def safe_stop(self) -> bool:
+        return self._safe_stop
