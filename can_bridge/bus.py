@@ -8,11 +8,15 @@ uses the in-process ``virtual`` interface. Every failure becomes one CanloopErro
 
 from __future__ import annotations
 
+import copy
 import itertools
 import os
+import queue
+import time
 from typing import Any
 
 import can
+from can.interfaces.virtual import VirtualBus
 
 from canloop.errors import CanloopError
 
@@ -26,6 +30,35 @@ _virtual_ids = itertools.count()
 def private_virtual_channel(prefix: str = "canloop") -> str:
     """A virtual channel name no other run in this process shares."""
     return f"{prefix}-{os.getpid()}-{next(_virtual_ids)}"
+
+
+class SharedFrameVirtualBus(VirtualBus):
+    """python-can's ``virtual`` bus, delivering shallow copies of each frame.
+
+    ``VirtualBus.send`` deep-copies every frame once per receiver (5 us each, the largest
+    single cost of an in-process lockstep step). The bench never mutates a frame's data after
+    sending it, so receivers may share the payload; timestamp, channel and is_rx stay per
+    receiver, exactly as in ``VirtualBus``. Interoperates with plain virtual buses on the
+    same channel.
+    """
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self._check_if_open()
+        timestamp = msg.timestamp if self.preserve_timestamps else time.time()
+        all_sent = True
+        for bus_queue in self.channel:
+            if bus_queue is self.queue and not self.receive_own_messages:
+                continue
+            msg_copy = copy.copy(msg)
+            msg_copy.timestamp = timestamp
+            msg_copy.channel = self.channel_id
+            msg_copy.is_rx = bus_queue is not self.queue
+            try:
+                bus_queue.put(msg_copy, block=True, timeout=timeout)
+            except queue.Full:
+                all_sent = False
+        if not all_sent:
+            raise can.CanOperationError("Could not send message to one or more recipients")
 
 
 def resolve_bus_config(
@@ -67,6 +100,8 @@ def open_bus(
     elif resolved_interface != "socketcan":
         options["bitrate"] = bitrate or DEFAULT_BITRATE
     try:
+        if resolved_interface == "virtual":
+            return SharedFrameVirtualBus(channel=resolved_channel, **options)
         return can.Bus(interface=resolved_interface, channel=resolved_channel, **options)
     except can.CanInterfaceNotImplementedError as error:
         raise CanloopError(f"unknown CAN interface {resolved_interface!r}: {error}") from None

@@ -380,8 +380,9 @@ class Codec:
         if saturate:
             signals = self.clamp(spec.message.name, signals)
         data = {spec.crc_name: 0, spec.counter_name: counter, **signals}
-        try:
-            payload = spec.message.encode(data, strict=True)
+        self._check_encode_range(spec, data)
+        try:  # range checked above against the DBC bounds (the same ones decode enforces)
+            payload = spec.message.encode(data, strict=False)
         except (cantools.database.EncodeError, KeyError) as error:
             raise ValueError(f"cannot encode {spec.message.name}: {error}") from None
         return can.Message(
@@ -392,6 +393,23 @@ class Codec:
             dlc=spec.message.length,
             data=e2e.protect(payload, spec.data_id),
         )
+
+    @staticmethod
+    def _check_encode_range(spec: _MessageSpec, data: Mapping[str, float]) -> None:
+        """ValueError naming the signal if a value is missing or outside its DBC range."""
+        for name, lowest, highest in spec.bounds:
+            value = data.get(name)
+            if value is None:
+                raise ValueError(f"cannot encode {spec.message.name}: signal {name!r} missing")
+            if not lowest <= value <= highest:
+                signal = spec.message.get_signal_by_name(name)
+                raise ValueError(
+                    f"cannot encode {spec.message.name}: {name} = {value} is outside "
+                    f"[{signal.minimum}, {signal.maximum}] {signal.unit or ''}".rstrip()
+                )
+        if len(data) != len(spec.bounds):
+            unknown = sorted(set(data) - {name for name, _, _ in spec.bounds})
+            raise ValueError(f"cannot encode {spec.message.name}: unknown signals {unknown}")
 
     def _field_value(self, kind: SampleKind, field_name: str, value: float) -> float:
         value = _finite(f"{kind}.{field_name}", value)
@@ -590,13 +608,16 @@ class Codec:
         )
 
     def decode_own(self, kind: SampleKind, frames: Iterable[can.Message]) -> SampleValue:
-        """What a receiver decodes from frames this codec encoded (no counter state)."""
+        """What a receiver decodes from frames this codec just encoded.
+
+        The values are cantools' decode of the payload, exactly as in ``decode``; the E2E and
+        range checks are skipped because ``_encode_frame`` produced and range-checked them.
+        """
         signals_by_message: dict[str, dict[str, float]] = {}
         for frame in frames:
-            decoded = self.decode_stateless(frame)
-            if isinstance(decoded, Rejection):  # our own frame: a DBC inconsistency
-                raise ValueError(f"own {kind} frame rejected: {decoded.detail}")
-            signals_by_message[decoded.message_name] = decoded.signals
+            spec = self._by_id[frame.arbitration_id]
+            decoded = spec.message.decode(bytes(frame.data), decode_choices=False, scaling=True)
+            signals_by_message[spec.message.name] = decoded  # type: ignore[assignment]
         return self.sample_value(kind, signals_by_message)
 
     def quantize_pose(self, pose: VehiclePose, *, saturate: bool = False) -> VehiclePose:

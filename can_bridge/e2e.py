@@ -1,6 +1,7 @@
 """AUTOSAR E2E Profile 2 for classic CAN frames: CRC-8 in byte 0, alive counter in byte 1.
 
-The CRC is cantools' own (``cantools.autosar.apply_profile2_crc`` / ``check_profile2_crc``):
+The CRC is cantools' own (``cantools.autosar.compute_profile2_crc``, as used by its
+``apply_profile2_crc`` / ``check_profile2_crc``):
 CRC-8/AUTOSAR (polynomial 0x2F) over bytes 1..n-1 of the payload followed by the one-byte
 data ID of the message, written to byte 0. This module adds only what cantools leaves to the
 receiver: the alive-counter check of Profile 2 (AUTOSAR E2E protocol specification,
@@ -19,8 +20,9 @@ the rest of the run.
 from __future__ import annotations
 
 from enum import Enum
+from functools import lru_cache
 
-from cantools.autosar import apply_profile2_crc, check_profile2_crc
+from cantools.autosar import compute_profile2_crc
 
 COUNTER_MODULUS = 16
 """Profile 2 alive counter: 4 bits, 0..15, wrapping 15 -> 0."""
@@ -60,14 +62,25 @@ def _check_payload(payload: bytes | bytearray) -> None:
         )
 
 
+@lru_cache(maxsize=4096)
+def _profile2_crc(protected: bytes, data_id: int) -> int:
+    """cantools' Profile 2 CRC of bytes 1..n-1 (``protected``) and ``data_id``.
+
+    Memoised: in an in-process bench the receiver checks exactly the bytes the sender just
+    protected, so each frame's CRC is computed once (the CRC is pure Python in crccheck).
+    """
+    crc = compute_profile2_crc(b"\x00" + protected, data_id)
+    if crc is None:  # cantools' own refusal; unreachable for >= 2 bytes
+        raise ValueError("cantools refused to compute the E2E Profile 2 CRC")
+    return crc
+
+
 def protect(payload: bytes | bytearray, data_id: int) -> bytes:
     """Return ``payload`` with the Profile 2 CRC written to byte 0 (counter already in byte 1)."""
     _check_data_id(data_id)
     _check_payload(payload)
-    protected = apply_profile2_crc(bytes(payload), data_id)
-    if protected is None:  # cantools' own refusal; unreachable after the checks above
-        raise ValueError("cantools refused to apply the E2E Profile 2 CRC")
-    return bytes(protected)
+    body = bytes(payload[1:])
+    return bytes([_profile2_crc(body, data_id)]) + body
 
 
 def crc_ok(payload: bytes | bytearray, data_id: int) -> bool:
@@ -75,7 +88,7 @@ def crc_ok(payload: bytes | bytearray, data_id: int) -> bool:
     _check_data_id(data_id)
     if len(payload) < MIN_PAYLOAD_LENGTH:
         return False
-    return bool(check_profile2_crc(bytes(payload), data_id))
+    return payload[0] == _profile2_crc(bytes(payload[1:]), data_id)
 
 
 class CounterTracker:
