@@ -1,0 +1,210 @@
+"""The closed loop over CAN (in-process, virtual bus): bit-for-bit equivalence with the
+quantized sim, complete logs, rejected frames, watchdogs and safe stops."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from can_bridge.bench import BenchOptions, drain, run_bench
+from can_bridge.bus import open_bus
+from can_bridge.codec import Codec, ControlMode, RejectReason, SampleKind
+from can_bridge.controller_node import ControllerNode
+from can_bridge.gateway import PlantGateway
+from canloop.runlog import SignalLog
+from canloop.scenario import load_scenario
+from canloop.sim import plant_parameters, run_closed_loop
+from controllers.registry import make_controller
+from controllers.types import ReferenceSample, VehiclePose
+from fmu.plant import Plant
+
+STEPS = 150
+FRAMES_PER_SAMPLE = 10  # BenchControl + 3 pose + 3 reference + command + 2 diagnostics
+
+
+@pytest.mark.parametrize("law", ["lyapunov", "smc"])
+def test_lockstep_can_loop_equals_quantized_sim_bit_for_bit(law: str, tmp_path: Path) -> None:
+    scenario = load_scenario("paper_offset")
+    bench = run_bench(scenario, law, BenchOptions(log_path=tmp_path / "bus.log"), steps=STEPS)
+    sim = run_closed_loop(scenario, law, quantize=True, steps=STEPS)
+    assert bench.run.completed and bench.gateway.missed_commands == 0
+    for name, column in sim.columns.items():
+        if name == "omega_cmd":  # not on the bus: NaN in CAN runs (docs/can.md)
+            assert np.all(np.isnan(bench.run.columns[name]))
+            continue
+        np.testing.assert_array_equal(bench.run.columns[name], column, err_msg=name)
+
+
+@pytest.mark.parametrize("suffix", [".log", ".asc", ".blf"])
+def test_bus_log_holds_every_frame(suffix: str, tmp_path: Path) -> None:
+    path = tmp_path / f"bus{suffix}"
+    result = run_bench(load_scenario("paper"), "smc", BenchOptions(log_path=path), steps=40)
+    frames = list(can.LogReader(path))
+    assert len(frames) == result.frames_logged == 40 * FRAMES_PER_SAMPLE + 1
+    codec = Codec()
+    assert all(not isinstance(codec.decode_stateless(f), type(None)) for f in frames)
+    names = [codec.db.get_message_by_frame_id(f.arbitration_id).name for f in frames]
+    assert names.count("ControlCommand") == 40 and names[-1] == "BenchControl"
+    if suffix == ".log":  # candump format keeps the simulated timestamps
+        assert frames[-2].timestamp == pytest.approx(3.9)
+
+
+def test_candump_log_decodes_with_cantools_cli(tmp_path: Path) -> None:
+    path = tmp_path / "bus.log"
+    run_bench(load_scenario("paper"), "lyapunov", BenchOptions(log_path=path), steps=5)
+    dbc = Path(__file__).parents[1] / "dbc" / "canloop.dbc"
+    proc = subprocess.run([sys.executable, "-m", "cantools", "decode", "-s", str(dbc)],
+                          input=path.read_text(), capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert len(lines) == 5 * FRAMES_PER_SAMPLE + 1
+    assert all(" :: " in line for line in lines)
+    assert sum("ControlCommand(" in line for line in lines) == 5
+
+
+class _Injector(Plant):
+    """Plant whose do_step also puts bad frames on the bus (deterministic injection points)."""
+
+    bus: can.BusABC
+    frames: dict[int, list[can.Message]]
+    calls = 0
+
+    def do_step(self, dt: float) -> None:
+        for frame in type(self).frames.get(type(self).calls, []):
+            type(self).bus.send(frame)
+        type(self).calls += 1
+        super().do_step(dt)
+
+
+def test_bad_frames_are_counted_and_never_reach_the_controller(tmp_path: Path) -> None:
+    channel = "test-injection"
+    injector = open_bus("virtual", channel)
+    codec = Codec()
+    good_pose = codec.encode_pose(VehiclePose(1.0, 2.0, 0.3, 2.0, 0.1, 0.05), 5)[0]
+    bad_crc = can.Message(arbitration_id=good_pose.arbitration_id, is_extended_id=False,
+                          data=bytes([good_pose.data[0] ^ 0xFF]) + bytes(good_pose.data[1:]))
+    short = can.Message(arbitration_id=0x110, is_extended_id=False, data=b"\x00\x01\x02")
+    unknown = can.Message(arbitration_id=0x7AB, is_extended_id=False, data=bytes(8))
+    extended = can.Message(arbitration_id=0x110, is_extended_id=True, data=bytes(8))
+    remote = can.Message(arbitration_id=0x110, is_extended_id=False, is_remote_frame=True, dlc=8)
+    _Injector.bus, _Injector.calls = injector, 0
+    _Injector.frames = {10: [bad_crc, short, unknown, extended, remote]}
+    try:
+        result = run_bench(load_scenario("paper"), "lyapunov",
+                           BenchOptions(channel=channel, log_path=tmp_path / "bus.log"),
+                           steps=30, plant_factory=lambda p: _Injector(p))  # fmt: skip
+    finally:
+        injector.shutdown()
+    rejected = result.controller_rejections
+    assert rejected is not None
+    for reason in (RejectReason.CRC, RejectReason.LENGTH, RejectReason.UNKNOWN_ID,
+                   RejectReason.EXTENDED_ID, RejectReason.REMOTE):  # fmt: skip
+        assert rejected[reason.value] == 1, reason
+    assert result.plant_rejections[RejectReason.CRC.value] == 1  # the plant saw them too
+    # The loop never noticed: every sample answered, same trajectory as without injection.
+    assert result.gateway.missed_commands == 0
+    clean = run_bench(load_scenario("paper"), "lyapunov",
+                      BenchOptions(log_path=tmp_path / "clean.log"), steps=30)  # fmt: skip
+    np.testing.assert_array_equal(result.run.columns["x_true"], clean.run.columns["x_true"])
+    # ... and nothing was lost from the log: 30 samples + 1 end + 5 injected frames.
+    assert len(list(can.LogReader(tmp_path / "bus.log"))) == 30 * FRAMES_PER_SAMPLE + 1 + 5
+
+
+def test_counter_jump_costs_one_sample_then_the_loop_resynchronises(tmp_path: Path) -> None:
+    channel = "test-counter"
+    injector = open_bus("virtual", channel)
+    codec = Codec()
+    # A well-formed pose frame with a far-off counter: CRC fine, sequence wrong.
+    stray = codec.encode_pose(VehiclePose(0.0, 0.0, 0.0, 0.0), 9)[0]
+    _Injector.bus, _Injector.calls, _Injector.frames = injector, 0, {4: [stray]}
+    try:
+        result = run_bench(load_scenario("paper"), "smc",
+                           BenchOptions(channel=channel, log_path=tmp_path / "bus.log"),
+                           steps=30, plant_factory=lambda p: _Injector(p))  # fmt: skip
+    finally:
+        injector.shutdown()
+    assert result.controller_rejections[RejectReason.COUNTER.value] >= 1
+    assert 1 <= result.gateway.missed_commands <= 2  # held the last command meanwhile
+    assert result.gateway.safe_stop_at is None
+
+
+def _silent_gateway(tmp_path: Path, steps: int) -> tuple[PlantGateway, SignalLog]:
+    """A plant gateway with nobody answering (a dead controller)."""
+    scenario = load_scenario("paper")
+    params = plant_parameters(scenario, {"speed0": 3.0, "noise_enabled": False})
+    log = SignalLog(steps)
+    bus = open_bus("virtual", "test-silent")
+    gateway = PlantGateway(Plant(params), scenario.build_reference(), scenario.ts, bus.send, log)
+    for k in range(steps):
+        gateway.publish(k, k * scenario.ts)
+        drain(bus, gateway)
+        gateway.advance(k, lockstep=True)
+    bus.shutdown()
+    return gateway, log
+
+
+def test_plant_safe_stop_when_commands_are_stale(tmp_path: Path) -> None:
+    gateway, log = _silent_gateway(tmp_path, 40)
+    stats = gateway.stats
+    # Stale after more than 3 samples without a command: safe stop at sample 3 (t = 0.3 s).
+    assert stats.safe_stop_at == pytest.approx(0.3)
+    assert "no valid command" in stats.safe_stop_reason
+    columns = log.columns()
+    speed = columns["speed_true"]
+    # Decelerates to 0 within the plant's limit (decel_max 6 m/s^2 from 3 m/s: >= 0.5 s).
+    assert speed[-1] <= 1e-9
+    assert np.all(np.diff(speed) >= -6.0 * 0.1 - 1e-9)
+    assert np.all(columns["steering_cmd"] == 0.0)  # steering held
+    assert np.all(columns["speed_cmd"] == 0.0)
+    assert int(columns["status"][-1]) & (1 << 5)  # PLANT_SAFE_STOP in the logged status
+
+
+def test_controller_watchdog_commands_a_safe_stop() -> None:
+    sent: list[can.Message] = []
+    controller = make_controller("lyapunov")
+    node = ControllerNode(controller, sent.append, 0.1, clock=lambda: 0.0)
+    codec = Codec()
+    pose = VehiclePose(0.0, 0.0, 0.0, 2.0)
+    ref = ReferenceSample(0.0, 0.0, 0.0, 2.0, 0.0)
+    for frame in (*codec.encode_pose(pose, 0), *codec.encode_reference(ref, 0)):
+        node.on_message_received(frame)
+    assert len(sent) == 3 and node.stats.samples == 1
+    assert not node.check_inputs(0.3)  # 3 periods: not yet stale
+    assert node.check_inputs(0.31)  # > 3 periods: safe stop
+    decoded = codec.decode_own(SampleKind.COMMAND, [sent[3]])
+    assert decoded.mode is ControlMode.SAFE_STOP and decoded.command.speed == 0.0
+    diagnostics = codec.decode_own(SampleKind.DIAGNOSTICS, sent[4:6])
+    assert int(diagnostics["status"]) & (1 << 4)  # INPUTS_STALE
+
+
+def test_drain_survives_a_raising_listener() -> None:
+    """python-can stops delivering to a listener that raises; drain() must not."""
+
+    class Flaky(can.Listener):
+        def __init__(self) -> None:
+            self.seen: list[int] = []
+            self.errors: list[str] = []
+
+        def on_message_received(self, msg: can.Message) -> None:
+            self.seen.append(msg.arbitration_id)
+            if msg.arbitration_id == 2:
+                raise RuntimeError("listener bug")
+
+        def on_error(self, exc: Exception) -> None:
+            self.errors.append(str(exc))
+
+    sender, receiver = open_bus("virtual", "test-flaky"), open_bus("virtual", "test-flaky")
+    try:
+        for frame_id in (1, 2, 3):
+            sender.send(can.Message(arbitration_id=frame_id, is_extended_id=False))
+        listener = Flaky()
+        assert drain(receiver, listener) == 3
+    finally:
+        sender.shutdown()
+        receiver.shutdown()
+    assert listener.seen == [1, 2, 3] and listener.errors == ["listener bug"]

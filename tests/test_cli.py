@@ -1,0 +1,93 @@
+"""The command line: run folders, reports, and one-line errors with exit code 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from canloop.cli import main
+from canloop.runlog import COLUMNS, read_signals
+
+
+def test_sim_writes_a_complete_run_folder(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "run"
+    argv = ["sim", "--scenario", "paper", "--law", "smc", "--steps", "80", "-o", str(out)]
+    assert main(argv) == 0
+    for name in ("signals.csv", "columns.json", "run.json", "metrics.json", "metrics.md",
+                 "scenario.toml", "plots/results.png", "plots/sliding_surfaces.png"):
+        assert (out / name).is_file(), name
+    columns = read_signals(out)
+    assert list(columns) == list(COLUMNS) and len(columns["t"]) == 80
+    info = json.loads((out / "run.json").read_text())
+    assert info["law"] == "smc" and info["completed"] is True
+    assert info["gains"] == {} and info["plant_parameters"]["seed"] == 1
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["samples"] == 80
+    assert "max |lateral error|" in capsys.readouterr().out
+
+
+def test_plot_recreates_the_figures(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    assert main(["sim", "--scenario", "paper", "--steps", "30", "--no-plots", "-o", str(out)]) == 0
+    assert not (out / "plots").exists()
+    assert main(["plot", str(out)]) == 0
+    assert (out / "plots" / "results.png").stat().st_size > 10_000
+
+
+def test_compare_runs_both_laws_on_one_seed(tmp_path: Path) -> None:
+    out = tmp_path / "cmp"
+    assert main(["compare", "--scenario", "paper", "--steps", "60", "--no-plots",
+                 "-o", str(out)]) == 0  # fmt: skip
+    table = (out / "comparison.md").read_text()
+    assert "| metric | unit | lyapunov | smc |" in table
+    a = json.loads((out / "lyapunov" / "run.json").read_text())["plant_parameters"]
+    b = json.loads((out / "smc" / "run.json").read_text())["plant_parameters"]
+    assert a == b
+
+
+def test_gain_override_reaches_the_controller(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    assert main(["sim", "--scenario", "paper", "--steps", "5", "--no-plots", "--gain", "k1=0.5",
+                 "--set", "seed=9", "-o", str(out)]) == 0  # fmt: skip
+    info = json.loads((out / "run.json").read_text())
+    assert info["gains"] == {"k1": 0.5} and info["plant_parameters"]["seed"] == 9
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["sim", "--scenario", "no_such_scenario"], "no_such_scenario"),
+        (["sim", "--scenario", "paper", "--gain", "k9=1"], "k9"),
+        (["sim", "--scenario", "paper", "--gain", "k1"], "expected NAME=VALUE"),
+        (["sim", "--scenario", "paper", "--gain", "k1=abc"], "must be a number"),
+        (["sim", "--scenario", "paper", "--set", "wheelbase=-1", "--steps", "3"], "wheelbase"),
+        (["sim", "--scenario", "paper", "--set", "warp_drive=1"], "warp_drive"),
+        (["sim", "--scenario", "paper", "--steps", "0"], "--steps"),
+        (["plot", "/nonexistent/run"], "no such run"),
+        (["run", "--scenario", "paper", "--interface", "nope", "--steps", "2"], "nope"),
+        (["run", "--scenario", "paper", "--interface", "udp_multicast"], "not allowed"),
+        (["run", "--scenario", "paper", "--interface", "socketcan", "--steps", "2"],
+         "needs --channel"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(
+    argv: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    assert main([*argv, "-o", str(tmp_path / "o")] if argv[0] != "plot" else argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("canloop: error:") and message in err
+
+
+def test_console_script_prints_no_traceback(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = 'x'\n[reference]\nwaypoints = 'oops'\n")
+    proc = subprocess.run([sys.executable, "-m", "canloop", "sim", "--scenario", str(bad)],
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "waypoints" in proc.stderr
