@@ -333,7 +333,9 @@ def _realtime(
         starts.append(started)
         gateway.publish(k, time.time())
         while not gateway.answered(k):
-            remaining = scheduled + 0.9 * period - time.perf_counter()
+            # 0.9 period from the actual start, not the scheduled one: after a stall the
+            # catch-up samples still get their answer (else each would count as missed)
+            remaining = started + 0.9 * period - time.perf_counter()
             if remaining <= 0:
                 break
             msg = plant_bus.recv(remaining)

@@ -9,8 +9,10 @@ pose, so sensor noise does not flatter or penalise a controller.
   (sum |Delta phi|) and a chattering index = share of the mean-removed signal's power above
   ``chatter_cutoff_hz`` (1 Hz by default; Nyquist is 5 Hz at Ts = 0.1 s), so a bang-bang
   steering scores near 1 and a smooth one near 0;
-- time to converge: the first time after which |lateral| <= 5 cm, |heading| <= 2 deg and
-  |longitudinal| <= 10 cm hold for the rest of the run (NaN if never).
+- time to converge: the first time after which |lateral| <= 5 cm and |heading| <= 2 deg hold
+  for the rest of the run (NaN if never). Path errors only: the longitudinal error of a law
+  without acceleration feed-forward (Lyapunov, eq. 8) follows every speed change of the
+  reference and is reported by its max/RMS instead.
 """
 
 from __future__ import annotations
@@ -24,9 +26,11 @@ import numpy as np
 
 @dataclass(frozen=True, slots=True)
 class ConvergenceBand:
+    """|lateral| [m] and |heading| [rad] bounds; ``longitudinal`` [m] is off (inf) by default."""
+
     lateral: float = 0.05
     heading: float = math.radians(2.0)
-    longitudinal: float = 0.10
+    longitudinal: float = math.inf
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,17 +55,17 @@ class RunMetrics:
 
 #: Units and labels for reports: field -> (label, unit, scale to the display unit).
 DISPLAY: dict[str, tuple[str, str, float]] = {
-    "max_lateral_error": ("max |lateral error|", "cm", 100.0),
+    "max_lateral_error": ("max abs lateral error", "cm", 100.0),
     "rms_lateral_error": ("RMS lateral error", "cm", 100.0),
-    "max_longitudinal_error": ("max |longitudinal error|", "cm", 100.0),
+    "max_longitudinal_error": ("max abs longitudinal error", "cm", 100.0),
     "rms_longitudinal_error": ("RMS longitudinal error", "cm", 100.0),
-    "max_heading_error": ("max |heading error|", "deg", 180.0 / math.pi),
+    "max_heading_error": ("max abs heading error", "deg", 180.0 / math.pi),
     "rms_heading_error": ("RMS heading error", "deg", 180.0 / math.pi),
     "rms_steering_rate": ("RMS steering rate", "deg/s", 180.0 / math.pi),
     "steering_total_variation": ("steering total variation", "deg", 180.0 / math.pi),
     "chattering_index": ("chattering index (>1 Hz power share)", "", 1.0),
     "time_to_converge": ("time to converge", "s", 1.0),
-    "max_steering": ("max |steering command|", "deg", 180.0 / math.pi),
+    "max_steering": ("max abs steering command", "deg", 180.0 / math.pi),
 }
 
 

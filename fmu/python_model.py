@@ -142,3 +142,7 @@ class PythonPlant:
             yaw_rate=self.speed * math.tan(self.steering) / self.p["wheelbase"],
             steering_angle=self.steering,
         )
+
+    def measurement(self) -> VehiclePose:
+        """What a sensor reports: this baseline model has no sensor noise, so the truth."""
+        return self.truth()

@@ -27,7 +27,7 @@ def test_sim_writes_a_complete_run_folder(tmp_path: Path, capsys: pytest.Capture
     assert info["gains"] == {} and info["plant_parameters"]["seed"] == 1
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["samples"] == 80
-    assert "max |lateral error|" in capsys.readouterr().out
+    assert "max abs lateral error" in capsys.readouterr().out
 
 
 def test_plot_recreates_the_figures(tmp_path: Path) -> None:

@@ -62,10 +62,14 @@ def test_time_to_converge_is_last_entry_into_the_band() -> None:
     assert time_to_converge(t, lateral, zeros, zeros) == pytest.approx(5.1)
     assert math.isnan(time_to_converge(t, np.full_like(t, 1.0), zeros, zeros))
     assert time_to_converge(t, zeros, zeros, zeros, ConvergenceBand()) == 0.0
+    # Longitudinal errors count only when a band is given for them.
+    big = np.full_like(t, 1.0)
+    assert time_to_converge(t, zeros, zeros, big) == 0.0
+    assert math.isnan(time_to_converge(t, zeros, zeros, big, ConvergenceBand(longitudinal=0.1)))
 
 
 def test_markdown_table_has_one_column_per_run() -> None:
     m = compute_metrics(_columns(), TS)
     table = metrics_markdown({"lyapunov": m, "smc": m}, "demo")
     assert "| metric | unit | lyapunov | smc |" in table
-    assert "| max |lateral error| | cm | 3.000 | 3.000 |" in table
+    assert "| max abs lateral error | cm | 3.000 | 3.000 |" in table
