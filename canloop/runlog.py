@@ -52,8 +52,8 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "ctrl_xe": ("m", "x_e as seen by the controller (its own frame, measured pose)"),
     "ctrl_ye": ("m", "y_e as seen by the controller"),
     "ctrl_theta_e": ("rad", "theta_e as seen by the controller"),
-    "s1": ("m/s", "Sliding surface s1 (eq. 10; 0 for Lyapunov)"),
-    "s2": ("m/s", "Sliding surface s2 (eq. 11; 0 for Lyapunov)"),
+    "s1": ("m/s", "Sliding surface s1 (eq. 11; 0 for Lyapunov)"),
+    "s2": ("m/s", "Sliding surface s2 (eq. 12; 0 for Lyapunov)"),
     "omega_cmd": ("rad/s", "Yaw-rate command before the steering conversion"),
     "status": ("", "Controller status bit field (docs/equations.md)"),
 }
