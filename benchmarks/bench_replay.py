@@ -1,0 +1,94 @@
+"""Replay throughput: samples/s of `canloop replay` on a long log, and the ratio against
+`canloop sim` (closed loop without CAN) on the same scenario, in the same process.
+
+    python benchmarks/bench_replay.py [--scenario authors_city] [--law lyapunov] [--repeats 3]
+
+The log is recorded first by `canloop run` (lockstep, virtual bus) into a temporary folder.
+authors_city (2,500 samples) reads the authors' reference file from the shared data directory;
+without it the benchmark says so and falls back to `paper` (998 samples). Each figure is the
+median over repeats; the machine is shared and noisy, so expect 10-30 % spread between runs.
+Replay = read the log + check and group it + run a fresh controller on every sample + check and
+group the replayed answers + compare bit-exact (everything `canloop replay` does but print).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from can_bridge.bench import BenchOptions, run_bench
+from can_bridge.compare import Outcome, compare_tables
+from can_bridge.replay import read_log, replay_offline, replayed_table, sample_table
+from canloop.errors import CanloopError
+from canloop.scenario import Scenario, load_scenario
+from canloop.sim import plant_parameters, resolve_controller, run_closed_loop
+
+FALLBACK_SCENARIO = "paper"
+
+
+def median_seconds(action: Callable[[], object], repeats: int) -> float:
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        action()
+        samples.append(time.perf_counter() - start)
+    return statistics.median(samples)
+
+
+def load(name: str) -> Scenario:
+    try:
+        scenario = load_scenario(name)
+        scenario.build_reference()
+        return scenario
+    except CanloopError as error:
+        if name == FALLBACK_SCENARIO:
+            raise
+        print(f"scenario {name} unavailable ({error}); falling back to {FALLBACK_SCENARIO}")
+        return load_scenario(FALLBACK_SCENARIO)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="authors_city")
+    parser.add_argument("--law", choices=("lyapunov", "smc"), default="lyapunov")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    scenario = load(args.scenario)
+
+    with tempfile.TemporaryDirectory(prefix="bench-replay-") as tmp:
+        log_path = Path(tmp) / "bus.log"
+        start = time.perf_counter()
+        bench = run_bench(scenario, args.law, BenchOptions(log_path=log_path))
+        record_s = time.perf_counter() - start
+        samples = bench.run.columns["t"].size
+        params = plant_parameters(scenario)
+
+        def replay() -> int:
+            controller, _, _ = resolve_controller(scenario, args.law, None, None, params)
+            log = read_log(log_path)
+            recorded = sample_table(log.frames)
+            replayed = replayed_table(replay_offline(log.frames, controller, scenario.ts).frames)
+            comparison = compare_tables(recorded, replayed)
+            if comparison.counts[Outcome.MATCH] != samples:  # a benchmark of a failing replay
+                raise SystemExit(f"replay does not match: {dict(comparison.counts)}")
+            return samples
+
+        def sim() -> None:
+            run_closed_loop(scenario, args.law, steps=samples)
+
+        replay_s = median_seconds(replay, args.repeats)
+        sim_s = median_seconds(sim, args.repeats)
+    print(f"scenario {scenario.name}, law {args.law}: {samples} samples "
+          f"({log_path.name} recorded by canloop run in {record_s:.2f} s)")  # fmt: skip
+    print(f"replay (offline, bit-exact): {samples / replay_s:10.0f} samples/s  "
+          f"({replay_s:.3f} s, median of {args.repeats})")  # fmt: skip
+    print(f"canloop sim (no CAN):        {samples / sim_s:10.0f} samples/s  ({sim_s:.3f} s)")
+    print(f"ratio replay / sim: {sim_s / replay_s:.2f}")
+
+
+if __name__ == "__main__":
+    main()
