@@ -37,7 +37,15 @@ from canloop.errors import CanloopError
 from canloop.metrics import compute_metrics
 from canloop.runlog import SignalLog
 from canloop.scenario import Scenario
-from canloop.sim import PlantLike, RunResult, plant_parameters, resolve_controller, wheelbase_of
+from canloop.sim import (
+    PlantLike,
+    RunResult,
+    fmu_plant_factory,
+    plant_parameters,
+    resolve_controller,
+    sample_count,
+    wheelbase_of,
+)
 
 Mode = Literal["lockstep", "realtime"]
 
@@ -175,9 +183,7 @@ def run_bench(
     """Run ``law`` on ``scenario`` over CAN; an interrupt ends it early, keeping all data."""
     reference = scenario.build_reference()
     ts = scenario.ts
-    n = len(reference) if steps is None else min(steps, len(reference))
-    if scenario.duration is not None:
-        n = min(n, round(scenario.duration / ts))
+    n = sample_count(scenario, steps)
     params = plant_parameters(scenario, plant_overrides)
     controller, merged_gains, merged_options = resolve_controller(
         scenario, law, gains, options, params
@@ -189,11 +195,7 @@ def run_bench(
     if separate and interface == "virtual":
         raise CanloopError("the virtual interface is in-process only: no separate controller")
     if plant_factory is None:
-        from fmu.plant import Plant
-
-        def plant_factory(p: dict[str, float | int | bool]) -> PlantLike:
-            return Plant(p, fmi_version=fmi_version)
-
+        plant_factory = fmu_plant_factory(fmi_version)
     log = SignalLog(n)
     buses: list[can.BusABC] = []
     proc: subprocess.Popen[str] | None = None

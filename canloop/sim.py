@@ -65,6 +65,26 @@ def plant_parameters(
     return params
 
 
+def sample_count(scenario: Scenario, steps: int | None = None) -> int:
+    """Samples of a run: the reference's length, cut by ``duration`` and by ``steps``."""
+    n = len(scenario.build_reference())
+    if steps is not None:
+        n = min(n, steps)
+    if scenario.duration is not None:
+        n = min(n, round(scenario.duration / scenario.ts))
+    return n
+
+
+def fmu_plant_factory(fmi_version: int = 2) -> Callable[[dict[str, float | int | bool]], PlantLike]:
+    """The default plant: the FMU of ``fmi_version`` through fmpy."""
+    from fmu.plant import Plant
+
+    def factory(params: dict[str, float | int | bool]) -> PlantLike:
+        return Plant(params, fmi_version=fmi_version)
+
+    return factory
+
+
 def wheelbase_of(params: Mapping[str, float | int | bool]) -> float:
     return float(params.get("wheelbase", BY_NAME["wheelbase"].start))
 
@@ -128,19 +148,13 @@ def run_closed_loop(
     """
     reference = scenario.build_reference()
     ts = scenario.ts
-    n = len(reference) if steps is None else min(steps, len(reference))
-    if scenario.duration is not None:
-        n = min(n, round(scenario.duration / ts))
+    n = sample_count(scenario, steps)
     params = plant_parameters(scenario, plant_overrides)
     controller, merged_gains, merged_options = resolve_controller(
         scenario, law, gains, options, params
     )
     if plant_factory is None:
-        from fmu.plant import Plant
-
-        def plant_factory(p: dict[str, float | int | bool]) -> PlantLike:
-            return Plant(p, fmi_version=fmi_version)
-
+        plant_factory = fmu_plant_factory(fmi_version)
     codec = None
     if quantize:
         from can_bridge.codec import Codec
