@@ -140,11 +140,11 @@ def percentiles_ms(values: list[float]) -> dict[str, float]:
 
 def _controller_argv(
     law: str, interface: str, channel: str, ts: float, wheelbase: float,
-    gains: Mapping[str, float], options: Mapping[str, object], stale_samples: int,
+    gains: Mapping[str, float], options: Mapping[str, object], stale_after: float,
 ) -> list[str]:  # fmt: skip
     argv = [sys.executable, "-m", "canloop", "controller", "--law", law,
             "--interface", interface, "--channel", channel, "--ts", repr(ts),
-            "--wheelbase", repr(wheelbase), "--stale-samples", str(stale_samples)]  # fmt: skip
+            "--wheelbase", repr(wheelbase), "--stale-after", repr(stale_after)]  # fmt: skip
     for name, value in gains.items():
         argv += ["--gain", f"{name}={value!r}"]
     for name, value in options.items():
@@ -189,6 +189,11 @@ def run_bench(
         scenario, law, gains, options, params
     )
     interface, channel = resolve_bus_config(bench.interface, bench.channel)
+    # The controller's input watchdog, in wall-clock seconds: stale_samples periods in real
+    # time; in lockstep the plant may take up to its own timeout per sample.
+    period = bench.period or ts
+    stale_after = bench.stale_samples * (period if bench.mode == "realtime"
+                                         else max(period, bench.timeout))  # fmt: skip
     separate = bench.separate_process
     if separate is None:
         separate = interface != "virtual"
@@ -213,13 +218,13 @@ def run_bench(
         buses.append(record_bus)
         if separate and bench.spawn_controller:
             argv = _controller_argv(law, interface, channel, ts, wheelbase_of(params),
-                                    merged_gains, merged_options, bench.stale_samples)  # fmt: skip
+                                    merged_gains, merged_options, stale_after)  # fmt: skip
             proc = _start_controller_process(argv, bench.startup_timeout)
         elif not separate:
             ctrl_bus = open_bus(interface, channel)
             buses.append(ctrl_bus)
             realtime = bench.mode == "realtime"
-            node = ControllerNode(controller, ctrl_bus.send, ts, stale_samples=bench.stale_samples,
+            node = ControllerNode(controller, ctrl_bus.send, ts, stale_after=stale_after,
                                   clock=time.perf_counter if realtime else None)  # fmt: skip
             if realtime:
                 worker = threading.Thread(target=serve, daemon=True,
@@ -233,7 +238,7 @@ def run_bench(
                     timing = _lockstep(gateway, plant_bus, node, ctrl_bus, recorder, n, ts,
                                        bench.timeout if separate else None)  # fmt: skip
                 else:
-                    timing = _realtime(gateway, plant_bus, recorder, n, bench.period or ts)
+                    timing = _realtime(gateway, plant_bus, recorder, n, period)
                 completed = True
             except KeyboardInterrupt:
                 completed = False  # keep everything recorded so far

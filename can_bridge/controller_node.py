@@ -7,7 +7,9 @@ sample (same alive counter) are both complete, the law runs once and the command
 diagnostics of that sample go out with the same counter.
 
 Watchdog: ``check_inputs(now)`` commands a safe stop (mode SAFE_STOP, speed 0, steering held)
-when no complete input sample arrived for more than ``stale_samples`` periods.
+when no complete input sample arrived for more than ``stale_samples`` periods -- in wall-clock
+seconds ``stale_after`` (default ``stale_samples * ts``; a lockstep bench, whose plant may
+legitimately pause for up to its own timeout, passes a longer one).
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ class ControllerNode(can.Listener):
         *,
         codec: Codec | None = None,
         stale_samples: int = STALE_SAMPLES,
+        stale_after: float | None = None,
         clock: Callable[[], float] | None = None,
     ) -> None:
         self.controller = controller
@@ -61,7 +64,7 @@ class ControllerNode(can.Listener):
         self.ts = ts
         self.codec = codec if codec is not None else Codec()
         self.assembler = SampleAssembler(self.codec)
-        self.stale_samples = stale_samples
+        self.stale_after = stale_samples * ts if stale_after is None else stale_after
         self.clock = clock
         self.stats = ControllerNodeStats()
         self._pose: Sample | None = None
@@ -142,7 +145,7 @@ class ControllerNode(can.Listener):
         """Watchdog: send a safe-stop command if inputs are stale; True if it did."""
         if self._last_input is None or self.stats.finished:
             return False
-        if now - self._last_input <= self.stale_samples * self.ts:
+        if now - self._last_input <= self.stale_after:
             return False
         self._last_counter = (self._last_counter + 1) % 16
         internals = dict(self.controller.internals)

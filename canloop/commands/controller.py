@@ -1,9 +1,9 @@
 """``canloop controller``: a controller process on a CAN bus.
 
 Reads pose/reference frames, runs the law once per complete sample, writes command and
-diagnostics frames; commands a safe stop when its inputs are stale (> --stale-samples
-periods). Prints ``ready`` once the bus is open; exits when the plant announces the end of
-the run (BenchControl FINISHED/ABORTED), or on SIGINT/SIGTERM.
+diagnostics frames; commands a safe stop when its inputs are stale (no sample for more than
+--stale-after seconds, default 3 Ts). Prints ``ready`` once the bus is open; exits when the
+plant announces the end of the run (BenchControl FINISHED/ABORTED), or on SIGINT/SIGTERM.
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--wheelbase", type=float, default=1.794, help="l [m] for eq. 25")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE")
     parser.add_argument("--option", action="append", metavar="NAME=VALUE")
-    parser.add_argument("--stale-samples", type=int, default=3)
+    parser.add_argument("--stale-after", type=float,
+                        help="input watchdog [s] (default 3 Ts; `canloop run` sets it)")
     parser.set_defaults(func=_main)
 
 
@@ -50,7 +51,9 @@ def _main(args: argparse.Namespace) -> int:
     if interface == "virtual":
         raise CanloopError("the virtual interface is in-process only; use `canloop run`")
     bus = open_bus(interface, channel)
-    node = ControllerNode(controller, bus.send, args.ts, stale_samples=args.stale_samples,
+    if args.stale_after is not None and args.stale_after <= 0:
+        raise CanloopError("--stale-after must be positive")
+    node = ControllerNode(controller, bus.send, args.ts, stale_after=args.stale_after,
                           clock=time.monotonic)  # fmt: skip
     interrupted = False
     try:
