@@ -30,10 +30,12 @@ import can
 import numpy as np
 
 from can_bridge.bus import open_bus, resolve_bus_config
+from can_bridge.codec import RunState
 from can_bridge.controller_node import ControllerNode, ControllerNodeStats
 from can_bridge.gateway import GatewayStats, PlantGateway
 from can_bridge.recorder import BusRecorder
 from canloop.errors import CanloopError
+from canloop.interrupts import check_interrupt
 from canloop.metrics import compute_metrics
 from canloop.runlog import SignalLog
 from canloop.scenario import Scenario
@@ -126,6 +128,8 @@ def serve(
     """Controller-side loop: receive, run the law, watch the inputs; ends on FINISHED."""
     poll = node.ts / 4.0
     while not node.stats.finished and not (stop is not None and stop.is_set()):
+        if threading.current_thread() is threading.main_thread():
+            check_interrupt()
         drain(bus, node, poll)
         node.check_inputs(clock())
 
@@ -243,7 +247,8 @@ def run_bench(
             except KeyboardInterrupt:
                 completed = False  # keep everything recorded so far
             finally:
-                gateway.finish(n * ts if bench.mode == "lockstep" else time.time())
+                gateway.finish(n * ts if bench.mode == "lockstep" else time.time(),
+                               RunState.FINISHED if completed else RunState.ABORTED)
                 if node is not None and ctrl_bus is not None and worker is None:
                     drain(ctrl_bus, node)
                 stop.set()
@@ -305,6 +310,7 @@ def _lockstep(
     ``timeout`` per sample for the answer."""
     start = time.perf_counter()
     for k in range(n):
+        check_interrupt()
         gateway.publish(k, k * ts)
         if node is not None and ctrl_bus is not None:
             drain(ctrl_bus, node)
@@ -334,6 +340,7 @@ def _realtime(
     late = 0
     t0 = time.perf_counter() + 0.05
     for k in range(n):
+        check_interrupt()
         scheduled = t0 + k * period
         _sleep_until(scheduled)
         started = time.perf_counter()

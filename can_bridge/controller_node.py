@@ -72,6 +72,7 @@ class ControllerNode(can.Listener):
         self._last_input: float | None = None
         self._last_counter = 0
         self._last_steering = 0.0
+        self._last_safe_stop: float | None = None
 
     # --- can.Listener ----------------------------------------------------------------------
 
@@ -116,6 +117,7 @@ class ControllerNode(can.Listener):
         assert isinstance(measurement, VehiclePose) and isinstance(ref, ReferenceSample)
         command = self.controller.step(measurement, ref, self.ts)
         self._last_input = self._now(pose.timestamp)
+        self._last_safe_stop = None
         self._last_counter = pose.counter
         self._last_steering = command.steering_angle
         self.stats.samples += 1
@@ -147,6 +149,9 @@ class ControllerNode(can.Listener):
             return False
         if now - self._last_input <= self.stale_after:
             return False
+        if self._last_safe_stop is not None and now - self._last_safe_stop < self.ts:
+            return False  # one safe-stop command per period (the DBC's cycle time)
+        self._last_safe_stop = now
         self._last_counter = (self._last_counter + 1) % 16
         internals = dict(self.controller.internals)
         internals["status"] = float(int(internals.get("status", 0)) | DiagnosticStatus.INPUTS_STALE)

@@ -9,9 +9,11 @@ Per sample k (counter c = k mod 16)::
 
 Command choice. Lockstep: the command of sample k (counter c). Real time: the latest valid
 command, if it is younger than ``stale_samples`` periods. A missing command holds the last
-applied one; after more than ``stale_samples`` samples without a valid command, or on a
-command in SAFE_STOP mode, the plant goes to its safe stop -- speed set-point 0 (the plant's
-deceleration limit applies), steering held -- and stays there for the rest of the run.
+applied one; after more than ``stale_samples`` samples without a valid command the plant goes
+to its safe stop -- speed set-point 0 (the plant's deceleration limit applies), steering held
+-- and stays there for the rest of the run (a lost controller is a fault, not a glitch).
+A command in SAFE_STOP mode (the controller's own input watchdog: speed 0, steering held) is
+applied like any other and counted; tracking resumes with the controller's next command.
 """
 
 from __future__ import annotations
@@ -174,8 +176,7 @@ class PlantGateway(can.Listener):
             self._since_valid = 0
             if command_sample.mode is ControlMode.SAFE_STOP:
                 self.stats.controller_safe_stops += 1
-                self._enter_safe_stop(k, "controller commanded a safe stop")
-            elif not self._safe_stop:
+            if not self._safe_stop:
                 self._applied = command_sample.command
         else:
             self._since_valid += 1

@@ -1,16 +1,61 @@
-"""Turn SIGTERM into KeyboardInterrupt so that every ``finally``/context manager that flushes
-and closes logs runs the same way on SIGINT, SIGTERM and errors."""
+"""SIGINT/SIGTERM handling that never loses data.
+
+``deferred_interrupts()``: within the block the first SIGINT or SIGTERM only sets a flag; the
+loops call ``check_interrupt()`` at safe points (between samples), which raises
+KeyboardInterrupt there, so a signal can never land between receiving a frame and logging it.
+Every ``finally``/context manager that flushes and closes logs then runs as on any error. A
+second signal raises at once (for a loop stuck in a long wait).
+
+``terminate_as_interrupt()``: SIGTERM raises KeyboardInterrupt immediately, like SIGINT does;
+for commands with nothing to lose mid-way (offline replay).
+"""
 
 from __future__ import annotations
 
 import signal
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import FrameType
 
+_requested = threading.Event()
+_signum: list[int] = []
+
 
 def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _defer(signum: int, frame: FrameType | None) -> None:
+    if _requested.is_set():
+        raise KeyboardInterrupt(f"signal {signum} (second)")
+    _signum.append(signum)
+    _requested.set()
+
+
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt if a signal arrived inside ``deferred_interrupts()``."""
+    if _requested.is_set():
+        raise KeyboardInterrupt(f"signal {_signum[-1] if _signum else '?'}")
+
+
+def interrupt_requested() -> bool:
+    return _requested.is_set()
+
+
+@contextmanager
+def deferred_interrupts() -> Iterator[None]:
+    """Within the block, SIGINT/SIGTERM set a flag that ``check_interrupt`` turns into
+    KeyboardInterrupt at the next safe point (main thread only)."""
+    _requested.clear()
+    _signum.clear()
+    previous = {sig: signal.signal(sig, _defer) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        _requested.clear()
 
 
 @contextmanager

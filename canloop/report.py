@@ -8,7 +8,6 @@ from pathlib import Path
 
 from canloop import __version__
 from canloop.metrics import metrics_markdown
-from canloop.plots import plot_runs
 from canloop.runlog import write_json, write_signals
 from canloop.sim import RunResult
 
@@ -51,5 +50,7 @@ def write_run(folder: Path, result: RunResult, plots: bool = True) -> Path:
     title = f"{scenario.name}, {result.law}{status}"
     (folder / "metrics.md").write_text(metrics_markdown({result.law: result.metrics}, title))
     if plots:
+        from canloop.plots import plot_runs  # matplotlib: imported only when plotting
+
         plot_runs({result.law: result.columns}, folder / "plots", title)
     return folder

@@ -22,6 +22,7 @@ from typing import Protocol
 import numpy as np
 
 from canloop.errors import CanloopError
+from canloop.interrupts import check_interrupt
 from canloop.metrics import RunMetrics, compute_metrics
 from canloop.runlog import COLUMNS, SignalLog
 from canloop.scenario import Scenario
@@ -143,8 +144,8 @@ def run_closed_loop(
 ) -> RunResult:
     """Run ``law`` on ``scenario`` in lockstep; returns the log and its metrics.
 
-    An interrupt (SIGINT, or SIGTERM mapped to it by the CLI) ends the loop early; what was
-    recorded is kept and the result is marked ``completed=False``.
+    An interrupt (SIGINT/SIGTERM, taken between samples, see canloop.interrupts) ends the
+    loop early; what was recorded is kept and the result is marked ``completed=False``.
     """
     reference = scenario.build_reference()
     ts = scenario.ts
@@ -166,6 +167,7 @@ def run_closed_loop(
     plant = plant_factory(params)
     try:
         for k in range(n):
+            check_interrupt()
             t = k * ts
             meas = plant.measurement()
             ref = reference.sample(k)

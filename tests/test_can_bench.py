@@ -20,7 +20,7 @@ from canloop.runlog import SignalLog
 from canloop.scenario import load_scenario
 from canloop.sim import plant_parameters, run_closed_loop
 from controllers.registry import make_controller
-from controllers.types import ReferenceSample, VehiclePose
+from controllers.types import Command, ReferenceSample, VehiclePose
 from fmu.plant import Plant
 
 STEPS = 150
@@ -176,10 +176,42 @@ def test_controller_watchdog_commands_a_safe_stop() -> None:
     assert len(sent) == 3 and node.stats.samples == 1
     assert not node.check_inputs(0.3)  # 3 periods: not yet stale
     assert node.check_inputs(0.31)  # > 3 periods: safe stop
+    assert not node.check_inputs(0.35)  # at most one safe-stop command per period
+    assert node.check_inputs(0.42)
     decoded = codec.decode_own(SampleKind.COMMAND, [sent[3]])
     assert decoded.mode is ControlMode.SAFE_STOP and decoded.command.speed == 0.0
     diagnostics = codec.decode_own(SampleKind.DIAGNOSTICS, sent[4:6])
     assert int(diagnostics["status"]) & (1 << 4)  # INPUTS_STALE
+    assert len(sent) == 9
+    # Fresh inputs: tracking again, with the counter of the new sample.
+    pose2 = VehiclePose(0.2, 0.0, 0.0, 2.0)
+    for frame in (*codec.encode_pose(pose2, 1), *codec.encode_reference(ref, 1)):
+        node.on_message_received(frame)
+    resumed = codec.decode_own(SampleKind.COMMAND, [sent[9]])
+    assert resumed.mode is ControlMode.TRACKING and node.stats.samples == 2
+
+
+def test_plant_applies_a_controller_safe_stop_without_latching(tmp_path: Path) -> None:
+    """The controller's SAFE_STOP (its input watchdog) is applied and counted; the next
+    tracking command is applied again. Only the plant's own watchdog latches."""
+    scenario = load_scenario("paper")
+    params = plant_parameters(scenario, {"speed0": 2.0, "noise_enabled": False})
+    log = SignalLog(3)
+    bus = open_bus("virtual", "test-controller-stop")
+    codec = Codec()
+    gateway = PlantGateway(Plant(params), scenario.build_reference(), scenario.ts, bus.send, log)
+    modes = [ControlMode.TRACKING, ControlMode.SAFE_STOP, ControlMode.TRACKING]
+    speeds = [2.0, 0.0, 2.5]
+    for k, (mode, speed) in enumerate(zip(modes, speeds, strict=True)):
+        gateway.publish(k, k * 0.1)
+        gateway.on_message_received(codec.encode_command(Command(0.01, speed), mode, k))
+        for frame in codec.encode_diagnostics({"xe": 0.0, "ye": 0.0, "theta_e": 0.0}, k):
+            gateway.on_message_received(frame)
+        gateway.advance(k, lockstep=True)
+    bus.shutdown()
+    assert gateway.stats.controller_safe_stops == 1
+    assert gateway.stats.safe_stop_at is None and not gateway.safe_stop
+    np.testing.assert_array_equal(log.columns()["speed_cmd"], speeds)
 
 
 def test_drain_survives_a_raising_listener() -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from canloop.commands.sim import add_run_arguments, overrides
 from canloop.errors import CanloopError
-from canloop.interrupts import terminate_as_interrupt
+from canloop.interrupts import deferred_interrupts
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
@@ -24,7 +24,6 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 def _main(args: argparse.Namespace) -> int:
     from canloop.metrics import metrics_markdown, metrics_text
-    from canloop.plots import plot_runs
     from canloop.report import default_run_dir, write_run
     from canloop.scenario import load_scenario
     from canloop.sim import run_closed_loop
@@ -36,7 +35,7 @@ def _main(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     out = args.out or default_run_dir(scenario.name, "compare")
     results = {}
-    with terminate_as_interrupt():
+    with deferred_interrupts():
         for law in laws:
             try:
                 result = run_closed_loop(
@@ -53,6 +52,8 @@ def _main(args: argparse.Namespace) -> int:
     title = f"{scenario.name}: " + " vs ".join(results)
     (out / "comparison.md").write_text(metrics_markdown(table, title))
     if not args.no_plots:
+        from canloop.plots import plot_runs
+
         plot_runs({law: r.columns for law, r in results.items()}, out / "plots", title)
     print(metrics_text(table), end="")
     print(f"comparison: {out / 'comparison.md'}")

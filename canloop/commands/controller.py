@@ -13,7 +13,7 @@ import json
 import time
 
 from canloop.errors import CanloopError
-from canloop.interrupts import terminate_as_interrupt
+from canloop.interrupts import deferred_interrupts
 from canloop.options import numeric, parse_assignments
 
 
@@ -57,7 +57,7 @@ def _main(args: argparse.Namespace) -> int:
                           clock=time.monotonic)  # fmt: skip
     interrupted = False
     try:
-        with terminate_as_interrupt():
+        with deferred_interrupts():
             print("ready", flush=True)
             try:
                 serve(bus, node)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from canloop.commands.sim import add_run_arguments, overrides
 from canloop.errors import CanloopError
-from canloop.interrupts import terminate_as_interrupt
+from canloop.interrupts import deferred_interrupts
 
 
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
@@ -59,7 +59,7 @@ def run_bench_command(args: argparse.Namespace) -> int:
         separate_process=None if args.spawn_controller else True,
         spawn_controller=args.spawn_controller,
     )  # fmt: skip
-    with terminate_as_interrupt():
+    with deferred_interrupts():
         try:
             result = run_bench(scenario, args.law, bench, gains=gains, options=options,
                                plant_overrides=plant, fmi_version=args.fmi_version,

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from canloop.errors import CanloopError
-from canloop.interrupts import terminate_as_interrupt
+from canloop.interrupts import deferred_interrupts
 from canloop.metrics import metrics_text
 from canloop.options import numeric, parse_assignments
 
@@ -62,7 +62,7 @@ def _main(args: argparse.Namespace) -> int:
 
     gains, options, plant = overrides(args)
     scenario = load_scenario(args.scenario)
-    with terminate_as_interrupt():
+    with deferred_interrupts():
         try:
             result = run_closed_loop(
                 scenario, args.law, gains=gains, options=options, plant_overrides=plant,
