@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -23,6 +22,7 @@ import can
 import numpy as np
 import pytest
 import uml_bench_checks as guest_checks
+from uml_support import require_uml
 
 from can_bridge import uml
 from can_bridge.codec import Codec, ControlMode, Decoded, DiagnosticStatus, RunState, SampleKind
@@ -45,16 +45,6 @@ STANDSTILL_SPEED = 0.01  # m/s
 # Slow enough that the controller's 3-period input watchdog (150 ms) stays quiet.
 SIGTERM_RATE = 20.0
 STARTUP_TIMEOUT = 120.0  # s for the run to write its first log block
-
-
-def require_uml(can_utils: bool = False) -> None:
-    """Skip with the reason UML is unusable, or fail when CANLOOP_REQUIRE_UML=1 (CI)."""
-    reason = uml.uml_available(can_utils=can_utils)
-    if reason is None:
-        return
-    if os.environ.get("CANLOOP_REQUIRE_UML") == "1":
-        pytest.fail(f"CANLOOP_REQUIRE_UML=1 but UML is unusable: {reason}")
-    pytest.skip(reason)
 
 
 @pytest.fixture(scope="module")

@@ -10,12 +10,12 @@ CANLOOP_REQUIRE_UML=1.
 from __future__ import annotations
 
 import json
-import os
 import shlex
 import sys
 from pathlib import Path
 
 import pytest
+from uml_support import require_uml
 
 from can_bridge import uml
 from canloop.sim import wheelbase_of
@@ -33,15 +33,6 @@ CASES = {
     "smc": ("lane_change-smc", [], 0),
     "changed_gain": ("paper-lyapunov", ["--gain", "k2=1.2"], 1),
 }
-
-
-def require_uml() -> None:
-    reason = uml.uml_available()
-    if reason is None:
-        return
-    if os.environ.get("CANLOOP_REQUIRE_UML") == "1":
-        pytest.fail(f"CANLOOP_REQUIRE_UML=1 but UML is unusable: {reason}")
-    pytest.skip(reason)
 
 
 def controller_argv(golden: Path, extra: list[str]) -> list[str]:

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from uml_support import require_uml
 
 from can_bridge import uml
 
@@ -25,16 +26,6 @@ GUEST_CHECKS = REPO / "tests" / "uml_guest_checks.py"
 GUEST_TIMEOUT = 300.0  # s; a boot is ~2-5 s, a loaded 2-core CI box can be 10x slower
 SHORT_TIMEOUT = 3.0  # s; the timeout test's guest sleeps far longer than this
 EXPECTED_FRAMES = 9  # uml_guest_checks.frames(): DLC 0..8
-
-
-def require_uml(can_utils: bool = False) -> None:
-    """Skip with the reason UML is unusable, or fail when CANLOOP_REQUIRE_UML=1."""
-    reason = uml.uml_available(can_utils=can_utils)
-    if reason is None:
-        return
-    if os.environ.get("CANLOOP_REQUIRE_UML") == "1":
-        pytest.fail(f"CANLOOP_REQUIRE_UML=1 but UML is unusable: {reason}")
-    pytest.skip(reason)
 
 
 # ---------------------------------------------------------------- host side, no guest
