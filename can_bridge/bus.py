@@ -42,6 +42,16 @@ class SharedFrameVirtualBus(VirtualBus):
     same channel.
     """
 
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        """``BusABC.recv``, with a direct path for the lockstep drains' non-blocking polls."""
+        if timeout == 0.0 and self._filters is None:  # nothing to filter, nothing to wait for
+            self._check_if_open()
+            try:
+                return self.queue.get_nowait()
+            except queue.Empty:
+                return None
+        return super().recv(timeout)
+
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self._check_if_open()
         timestamp = msg.timestamp if self.preserve_timestamps else time.time()

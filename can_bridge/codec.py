@@ -24,6 +24,7 @@ from collections import Counter
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from enum import IntEnum, IntFlag, StrEnum
+from functools import lru_cache
 
 import can
 import cantools
@@ -245,6 +246,8 @@ class _MessageSpec:
     data_signals: tuple[str, ...]
     bounds: tuple[tuple[str, float, float], ...]
     """(signal, lowest, highest) physical value accepted on decode, for every signal."""
+    limits: dict[str, tuple[float, float]]
+    """signal -> its DBC (minimum, maximum), +-inf where the DBC gives none (for clamping)."""
 
 
 def _message_spec(message: cantools.database.can.Message) -> _MessageSpec:
@@ -269,7 +272,30 @@ def _message_spec(message: cantools.database.can.Message) -> _MessageSpec:
         for signal in message.signals
         for slack in (abs(signal.scale) * RANGE_SLACK,)
     )
-    return _MessageSpec(message, data_id, crc_name, counter_name, data_signals, bounds)
+    limits = {
+        signal.name: (
+            -math.inf if signal.minimum is None else signal.minimum,
+            math.inf if signal.maximum is None else signal.maximum,
+        )
+        for signal in message.signals
+    }
+    return _MessageSpec(message, data_id, crc_name, counter_name, data_signals, bounds, limits)
+
+
+@lru_cache(maxsize=8192)
+def _decode_payload(message: cantools.database.can.Message, data: bytes) -> dict[str, float]:
+    """cantools' decode of ``data`` (physical values, no choices); memoised and READ-ONLY.
+
+    In a bench every frame is decoded by several parties (the sender's own quantisation, each
+    receiver, a replay's recorded and replayed sides): the same bytes, the same result.
+    """
+    return message.decode(data, decode_choices=False, scaling=True)  # type: ignore[return-value]
+
+
+@lru_cache(maxsize=1)
+def _project_database() -> Database:
+    """The project DBC, loaded once per process and shared by every default Codec."""
+    return load_database()
 
 
 def _finite(name: str, value: float) -> float:
@@ -294,7 +320,7 @@ class Codec:
     """
 
     def __init__(self, db: Database | None = None, *, max_delta_counter: int = 1) -> None:
-        self.db = db if db is not None else load_database()
+        self.db = db if db is not None else _project_database()
         self._by_name = {message.name: _message_spec(message) for message in self.db.messages}
         self._by_id = {spec.message.frame_id: spec for spec in self._by_name.values()}
         self._kind_of: dict[str, SampleKind] = {}
@@ -334,16 +360,13 @@ class Codec:
 
     def clamp(self, message_name: str, signals: Mapping[str, float]) -> dict[str, float]:
         """``signals`` of ``message_name`` clamped to their DBC [min, max] (for saturation)."""
-        message = self._spec(message_name).message
+        limits = self._spec(message_name).limits
         clamped: dict[str, float] = {}
         for name, value in signals.items():
-            signal = message.get_signal_by_name(name)
-            value = _finite(f"{message_name}.{name}", value)
-            if signal.minimum is not None:
-                value = max(value, signal.minimum)
-            if signal.maximum is not None:
-                value = min(value, signal.maximum)
-            clamped[name] = value
+            if name not in limits:
+                raise ValueError(f"cannot encode {message_name}: unknown signal {name!r}")
+            lowest, highest = limits[name]
+            clamped[name] = min(max(_finite(f"{message_name}.{name}", value), lowest), highest)
         return clamped
 
     def encode_signals(
@@ -415,8 +438,8 @@ class Codec:
         value = _finite(f"{kind}.{field_name}", value)
         if (kind, field_name) in ORIENTATION_FIELDS:
             message_name, signal_name = SIGNAL_MAP[kind][field_name]
-            signal = self._by_name[message_name].message.get_signal_by_name(signal_name)
-            if not signal.minimum <= value <= signal.maximum:  # inside: already on the circle
+            lowest, highest = self._by_name[message_name].limits[signal_name]
+            if not lowest <= value <= highest:  # inside: already on the circle
                 value = math.remainder(value, 2.0 * math.pi)
             return value
         if (kind, field_name) in INTEGER_FIELDS:
@@ -518,7 +541,7 @@ class Codec:
         if not e2e.crc_ok(data, spec.data_id):
             return reject(RejectReason.CRC, f"{name}: E2E CRC mismatch (byte 0 = 0x{data[0]:02X})")
         try:
-            decoded = spec.message.decode(data, decode_choices=False, scaling=True)
+            decoded = _decode_payload(spec.message, data)
         except cantools.database.DecodeError as error:
             return reject(RejectReason.LENGTH, f"{name}: {error}")
         return spec, decoded  # type: ignore[return-value]
@@ -616,7 +639,7 @@ class Codec:
         signals_by_message: dict[str, dict[str, float]] = {}
         for frame in frames:
             spec = self._by_id[frame.arbitration_id]
-            decoded = spec.message.decode(bytes(frame.data), decode_choices=False, scaling=True)
+            decoded = _decode_payload(spec.message, bytes(frame.data))
             signals_by_message[spec.message.name] = decoded  # type: ignore[assignment]
         return self.sample_value(kind, signals_by_message)
 
