@@ -24,7 +24,7 @@ import numpy as np
 from canloop.errors import CanloopError
 from canloop.interrupts import check_interrupt
 from canloop.metrics import RunMetrics, compute_metrics
-from canloop.runlog import COLUMNS, SignalLog
+from canloop.runlog import SignalLog
 from canloop.scenario import Scenario
 from controllers.error_model import reference_frame_errors
 from controllers.registry import Controller, make_controller
@@ -125,9 +125,6 @@ def log_row(
         internals["xe"], internals["ye"], internals["theta_e"],
         internals["s1"], internals["s2"], internals["omega_cmd"], internals["status"],
     ]  # fmt: skip
-
-
-assert len(COLUMNS) == 31, "keep log_row in step with runlog.COLUMNS"
 
 
 def run_closed_loop(

@@ -44,3 +44,22 @@ def test_every_column_is_documented() -> None:
     doc = (Path(__file__).parents[1] / "docs" / "run_format.md").read_text()
     for name, (unit, _) in COLUMNS.items():
         assert f"| `{name}` | {unit or '–'} |" in doc, name
+
+
+def test_log_row_fills_every_column_in_order() -> None:
+    from canloop.sim import log_row
+    from controllers.types import Command, ReferenceSample, VehiclePose
+
+    internals = {"xe": 20.0, "ye": 21.0, "theta_e": 22.0, "s1": 23.0, "s2": 24.0,
+                 "omega_cmd": 25.0, "status": 26.0}  # fmt: skip
+    truth = VehiclePose(1.0, 2.0, 0.5, 4.0, 5.0, 6.0)
+    measured = VehiclePose(7.0, 8.0, 0.25, 10.0, 11.0)
+    ref = ReferenceSample(1.0, 2.0, 0.5, 15.0, 16.0, 17.0, 18.0)
+    row = dict(zip(COLUMNS, log_row(0.3, truth, measured, ref, Command(0.1, 3.5), internals),
+                   strict=True))
+    assert row["t"] == 0.3 and row["x_true"] == 1.0 and row["steering_angle"] == 6.0
+    assert row["yaw_meas"] == 0.25 and row["yaw_accel_ref"] == 18.0
+    assert row["lateral_error"] == 0.0 and row["heading_error"] == 0.0  # truth on the reference
+    assert row["steering_cmd"] == 0.1 and row["speed_cmd"] == 3.5
+    assert [row[k] for k in ("ctrl_xe", "ctrl_ye", "ctrl_theta_e", "s1", "s2", "omega_cmd",
+                             "status")] == list(range(20, 27))  # fmt: skip
