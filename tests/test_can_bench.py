@@ -13,7 +13,7 @@ import pytest
 
 from can_bridge.bench import BenchOptions, drain, run_bench
 from can_bridge.bus import open_bus
-from can_bridge.codec import Codec, ControlMode, RejectReason, SampleKind
+from can_bridge.codec import Codec, ControlMode, Decoded, RejectReason, SampleKind
 from can_bridge.controller_node import ControllerNode
 from can_bridge.gateway import PlantGateway
 from canloop.runlog import SignalLog
@@ -47,7 +47,7 @@ def test_bus_log_holds_every_frame(suffix: str, tmp_path: Path) -> None:
     frames = list(can.LogReader(path))
     assert len(frames) == result.frames_logged == 40 * FRAMES_PER_SAMPLE + 1
     codec = Codec()
-    assert all(not isinstance(codec.decode_stateless(f), type(None)) for f in frames)
+    assert all(isinstance(codec.decode_stateless(f), Decoded) for f in frames)  # CRC, range ok
     names = [codec.db.get_message_by_frame_id(f.arbitration_id).name for f in frames]
     assert names.count("ControlCommand") == 40 and names[-1] == "BenchControl"
     if suffix == ".log":  # candump format keeps the simulated timestamps
