@@ -44,6 +44,7 @@ from canloop.sim import (
     RunResult,
     fmu_plant_factory,
     plant_parameters,
+    raise_if_failed,
     resolve_controller,
     sample_count,
     wheelbase_of,
@@ -214,6 +215,7 @@ def run_bench(
     worker: threading.Thread | None = None
     timing: dict[str, float] = {}
     completed = False
+    failure: Exception | None = None
     plant = plant_factory(params)
     try:
         plant_bus = open_bus(interface, channel)
@@ -246,6 +248,8 @@ def run_bench(
                 completed = True
             except KeyboardInterrupt:
                 completed = False  # keep everything recorded so far
+            except Exception as error:  # also kept: the partial run goes to the run folder
+                failure = error
             finally:
                 gateway.finish(n * ts if bench.mode == "lockstep" else time.time(),
                                RunState.FINISHED if completed else RunState.ABORTED)
@@ -268,6 +272,8 @@ def run_bench(
         if close is not None:
             close()
     if log.rows == 0:
+        if failure is not None:
+            raise failure
         raise CanloopError("the bench ended before its first sample")
     columns = log.columns()
     run = RunResult(
@@ -277,12 +283,14 @@ def run_bench(
         meta={"samples_planned": n, "ts": ts, "fmi_version": fmi_version, "transport": "can",
               "mode": bench.mode},
     )  # fmt: skip
-    return BenchResult(
+    result = BenchResult(
         run=run, log_path=bench.log_path, frames_logged=recorder.frames, interface=interface,
         channel=channel, gateway=gateway.stats, controller=node.stats if node else None,
         plant_rejections=gateway.codec.rejections.as_dict(),
         controller_rejections=node.codec.rejections.as_dict() if node else None, timing=timing,
     )  # fmt: skip
+    raise_if_failed(failure, result, run.meta, log.rows)
+    return result
 
 
 def _stop_controller_process(proc: subprocess.Popen[str]) -> None:

@@ -32,7 +32,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except CanloopError as error:
-        print(f"canloop: error: {error}", file=sys.stderr)
+        lines = str(error).strip().splitlines() or [type(error).__name__]
+        print(f"canloop: error: {lines[0]}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("canloop: interrupted", file=sys.stderr)

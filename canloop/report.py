@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from canloop import __version__
+from canloop.errors import CanloopError
 from canloop.metrics import metrics_markdown
 from canloop.runlog import write_json, write_signals
 from canloop.sim import RunResult
@@ -24,7 +25,12 @@ def default_run_dir(scenario: str, law: str, root: Path = Path("runs")) -> Path:
 
 def write_run(folder: Path, result: RunResult, plots: bool = True) -> Path:
     """Write everything of ``result`` into ``folder``; returns the folder."""
-    folder.mkdir(parents=True, exist_ok=True)
+    if folder.exists() and not folder.is_dir():
+        raise CanloopError(f"{folder}: exists and is not a folder (give -o a folder)")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise CanloopError(f"cannot create run folder {folder}: {error.strerror}") from None
     write_signals(folder, result.columns)
     scenario = result.scenario
     if scenario.source_text is not None:

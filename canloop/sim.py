@@ -161,6 +161,7 @@ def run_closed_loop(
 
     log = SignalLog(n)
     completed = False
+    failure: Exception | None = None
     plant = plant_factory(params)
     try:
         for k in range(n):
@@ -182,14 +183,18 @@ def run_closed_loop(
         completed = True
     except KeyboardInterrupt:
         completed = False
+    except Exception as error:  # kept: every sample recorded so far goes to the run folder
+        failure = error
     finally:
         close = getattr(plant, "close", None)
         if close is not None:
             close()
-    columns = log.columns()
     if log.rows == 0:
+        if failure is not None:
+            raise failure
         raise CanloopError("the run was interrupted before its first sample")
-    return RunResult(
+    columns = log.columns()
+    result = RunResult(
         scenario=scenario,
         law=law,
         gains=merged_gains,
@@ -201,3 +206,26 @@ def run_closed_loop(
         completed=completed,
         meta={"samples_planned": n, "ts": ts, "fmi_version": fmi_version},
     )
+    raise_if_failed(failure, result, result.meta, log.rows)
+    return result
+
+
+class RunAbortedError(CanloopError):
+    """The loop stopped on an error; ``result`` holds every sample recorded before it."""
+
+    def __init__(self, message: str, result: object) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+def raise_if_failed(
+    failure: BaseException | None, result: object, meta: dict[str, object], samples: int
+) -> None:
+    """Raise RunAbortedError (from ``failure``) with the partial ``result``, if it failed;
+    the error is also noted in ``meta`` (the run's run.json)."""
+    if failure is None:
+        return
+    text = str(failure).strip().splitlines()[0] if str(failure).strip() else ""
+    meta["error"] = f"{type(failure).__name__}: {text}"
+    raise RunAbortedError(f"run stopped after {samples} samples: {text or type(failure).__name__}",
+                     result) from failure  # fmt: skip

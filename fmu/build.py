@@ -21,6 +21,7 @@ from pathlib import Path
 import fmpy
 from fmpy.build import build_platform_binary
 
+from canloop.errors import CanloopError
 from fmu import model_description
 
 SOURCE_DIR = Path(__file__).resolve().parent / "src"
@@ -43,8 +44,8 @@ CMAKE_OPTIONS: dict[str, str] = {
 _ZIP_DATE = (2024, 1, 1, 0, 0, 0)  # fixed timestamps: identical sources give identical zips
 
 
-class BuildError(RuntimeError):
-    """The FMU could not be compiled (the message ends with the compiler output)."""
+class BuildError(CanloopError):
+    """The FMU could not be compiled (the message names the file with the compiler output)."""
 
 
 def _check_version(fmi_version: int) -> None:
@@ -140,10 +141,16 @@ def build_fmu(fmi_version: int, out_dir: Path) -> Path:
         try:
             with _cmake_on_path(), _output_to(log_path):
                 build_platform_binary(unzip_dir, build_dir, cmake_options=dict(CMAKE_OPTIONS))
+        except BuildError:
+            raise
         except Exception as error:
-            output = log_path.read_text(errors="replace")[-4000:]
-            message = f"building the FMI {fmi_version}.0 FMU failed: {error}\n{output}"
-            raise BuildError(message) from error
+            kept_log = out_dir / f"build-fmi{fmi_version}.log"  # outlives the temp dir
+            if log_path.exists():
+                shutil.copyfile(log_path, kept_log)
+            raise BuildError(
+                f"building the FMI {fmi_version}.0 FMU failed ({error}); compiler output in "
+                f"{kept_log}"
+            ) from error
         partial = out_dir / (FMU_NAMES[fmi_version] + ".partial")
         _zip_dir(unzip_dir, partial)
         fmu_path = out_dir / FMU_NAMES[fmi_version]

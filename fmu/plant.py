@@ -21,6 +21,7 @@ import fmpy
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi3 import FMU3Slave
 
+from canloop.errors import CanloopError
 from controllers.types import VehiclePose
 from fmu.build import ensure_fmu
 from fmu.variables import BY_NAME, INPUTS, OUTPUTS, PARAMETERS, value_reference
@@ -30,7 +31,7 @@ _MAX_KEPT_MESSAGES = 50
 _TIME_VALUE_REFERENCE = 0
 
 
-class PlantError(RuntimeError):
+class PlantError(CanloopError):
     """An FMU call returned an error status; the message carries the FMU's log message."""
 
 

@@ -91,3 +91,32 @@ def test_console_script_prints_no_traceback(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "waypoints" in proc.stderr
+
+
+def test_a_failing_run_writes_its_partial_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                 capsys: pytest.CaptureFixture) -> None:
+    import canloop.sim
+    from fmu.plant import Plant, PlantError
+
+    class FailingPlant(Plant):
+        def do_step(self, dt: float) -> None:
+            if self.time > 1.05:
+                raise PlantError("doStep failed: [error] simulated")
+            super().do_step(dt)
+
+    monkeypatch.setattr(canloop.sim, "fmu_plant_factory", lambda version: FailingPlant)
+    out = tmp_path / "run"
+    assert main(["sim", "--scenario", "paper", "--no-plots", "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "partial run in" in err
+    info = json.loads((out / "run.json").read_text())
+    assert info["completed"] is False and info["error"].startswith("PlantError")
+    assert len(read_signals(out)["t"]) == 12  # samples 0..11: the step from t = 1.1 failed
+
+
+def test_output_path_that_is_a_file_is_a_one_line_error(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture) -> None:
+    target = tmp_path / "afile"
+    target.write_text("x")
+    assert main(["sim", "--scenario", "paper", "--steps", "2", "-o", str(target)]) == 2
+    assert "is not a folder" in capsys.readouterr().err

@@ -131,3 +131,24 @@ def test_lyapunov_limit_cycles_under_a_1_rad_s_steering_rate_limit() -> None:
     assert math.isnan(lyapunov.metrics.time_to_converge)
     assert np.max(np.abs(lyapunov.columns["lateral_error"][-100:])) > 0.3
     assert smc.metrics.time_to_converge <= 15.0
+
+
+def test_a_plant_error_mid_run_keeps_the_recorded_samples() -> None:
+    from canloop.sim import RunAbortedError
+    from fmu.plant import PlantError
+
+    class FailingPlant(Plant):
+        steps = 0
+
+        def do_step(self, dt: float) -> None:
+            FailingPlant.steps += 1
+            if FailingPlant.steps == 30:
+                raise PlantError("doStep failed: [error] simulated solver failure")
+            super().do_step(dt)
+
+    with pytest.raises(RunAbortedError, match="after 30 samples: doStep failed") as caught:
+        run_closed_loop(load_scenario("paper"), "smc", plant_factory=lambda p: FailingPlant(p))
+    result = caught.value.result
+    assert isinstance(result, RunResult) and not result.completed
+    assert result.metrics.samples == 30
+    assert result.meta["error"].startswith("PlantError: doStep failed")

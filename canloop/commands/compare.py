@@ -26,7 +26,7 @@ def _main(args: argparse.Namespace) -> int:
     from canloop.metrics import metrics_markdown, metrics_text
     from canloop.report import default_run_dir, write_run
     from canloop.scenario import load_scenario
-    from canloop.sim import run_closed_loop
+    from canloop.sim import RunAbortedError, run_closed_loop
 
     gains, options, plant = overrides(args)
     laws = [law.strip() for law in args.laws.split(",") if law.strip()]
@@ -42,6 +42,9 @@ def _main(args: argparse.Namespace) -> int:
                     scenario, law, gains=gains, options=options, plant_overrides=plant,
                     fmi_version=args.fmi_version, steps=args.steps,
                 )  # fmt: skip
+            except RunAbortedError as aborted:
+                folder = write_run(out / law, aborted.result, plots=not args.no_plots)  # type: ignore[arg-type]
+                raise CanloopError(f"{law}: {aborted} (partial run in {folder})") from None
             except ValueError as error:
                 raise CanloopError(str(error)) from None
             write_run(out / law, result, plots=not args.no_plots)

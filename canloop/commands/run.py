@@ -39,11 +39,12 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 def run_bench_command(args: argparse.Namespace) -> int:
     """Shared by ``run`` and ``plant`` (which waits for an external controller)."""
-    from can_bridge.bench import BenchOptions, run_bench
+    from can_bridge.bench import BenchOptions, BenchResult, run_bench
     from canloop.metrics import metrics_text
     from canloop.report import default_run_dir, write_run
     from canloop.runlog import write_json
     from canloop.scenario import load_scenario
+    from canloop.sim import RunAbortedError
 
     gains, options, plant = overrides(args)
     if args.rate is not None and args.rate <= 0:
@@ -64,6 +65,11 @@ def run_bench_command(args: argparse.Namespace) -> int:
             result = run_bench(scenario, args.law, bench, gains=gains, options=options,
                                plant_overrides=plant, fmi_version=args.fmi_version,
                                steps=args.steps)  # fmt: skip
+        except RunAbortedError as aborted:  # keep what was recorded, then report
+            partial: BenchResult = aborted.result  # type: ignore[assignment]
+            write_run(folder, partial.run, plots=not args.no_plots)
+            write_json(folder / "bench.json", partial.summary())
+            raise CanloopError(f"{aborted} (partial run and bus log in {folder})") from None
         except ValueError as error:
             raise CanloopError(str(error)) from None
         write_run(folder, result.run, plots=not args.no_plots)

@@ -58,21 +58,23 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 def _main(args: argparse.Namespace) -> int:
     from canloop.report import default_run_dir, write_run
     from canloop.scenario import load_scenario
-    from canloop.sim import run_closed_loop
+    from canloop.sim import RunAbortedError, run_closed_loop
 
     gains, options, plant = overrides(args)
     scenario = load_scenario(args.scenario)
+    out = args.out or default_run_dir(scenario.name, args.law)
     with deferred_interrupts():
         try:
             result = run_closed_loop(
                 scenario, args.law, gains=gains, options=options, plant_overrides=plant,
                 quantize=args.quantize, fmi_version=args.fmi_version, steps=args.steps,
             )  # fmt: skip
+        except RunAbortedError as aborted:  # keep what was recorded, then report
+            folder = write_run(out, aborted.result, plots=not args.no_plots)  # type: ignore[arg-type]
+            raise CanloopError(f"{aborted} (partial run in {folder})") from None
         except ValueError as error:  # bad gain/option/parameter names or values
             raise CanloopError(str(error)) from None
-        folder = write_run(
-            args.out or default_run_dir(scenario.name, args.law), result, plots=not args.no_plots
-        )
+        folder = write_run(out, result, plots=not args.no_plots)
     print(metrics_text({args.law: result.metrics}), end="")
     print(f"run folder: {folder}")
     if not result.completed:
