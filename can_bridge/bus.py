@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import copy
 import itertools
-import os
 import queue
 import time
 from typing import Any
@@ -28,8 +27,12 @@ _virtual_ids = itertools.count()
 
 
 def private_virtual_channel(prefix: str = "canloop") -> str:
-    """A virtual channel name no other run in this process shares."""
-    return f"{prefix}-{os.getpid()}-{next(_virtual_ids)}"
+    """A virtual channel name no other run in this process shares.
+
+    ``virtual`` channels are per process, so a counter suffices; no PID, so the channel column
+    of a lockstep bus log is the same on every invocation (``canloop-0`` for a CLI run).
+    """
+    return f"{prefix}-{next(_virtual_ids)}"
 
 
 class SharedFrameVirtualBus(VirtualBus):

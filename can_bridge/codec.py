@@ -31,6 +31,7 @@ import cantools
 from cantools.database.can import Database
 
 from can_bridge import e2e
+from controllers.status import ControllerStatus
 from controllers.types import Command, ReferenceSample, VehiclePose
 from dbc import e2e_data_id, load_database
 
@@ -61,12 +62,13 @@ class RunState(IntEnum):
 
 
 class DiagnosticStatus(IntFlag):
-    """Bits of ControllerSurfaces.ControllerStatus (the diagnostics' ``status``)."""
+    """Bits of ControllerSurfaces.ControllerStatus (the diagnostics' ``status``): the
+    controller's own bits (controllers/status.py, defined there once) plus the bench's."""
 
-    SPEED_GUARD = 1 << 0
-    STEERING_SATURATED = 1 << 1
-    SURFACE_GUARD = 1 << 2
-    SPEED_ANTI_WINDUP = 1 << 3
+    SPEED_GUARD = int(ControllerStatus.SPEED_GUARD)
+    STEERING_SATURATED = int(ControllerStatus.STEERING_SATURATED)
+    SURFACE_GUARD = int(ControllerStatus.SINGULARITY_GUARD)
+    SPEED_ANTI_WINDUP = int(ControllerStatus.SPEED_ANTI_WINDUP)
     INPUTS_STALE = 1 << 4
     PLANT_SAFE_STOP = 1 << 5
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import can
 
+from can_bridge import e2e
 from can_bridge.codec import (
     Codec,
     ControlMode,
@@ -152,7 +153,7 @@ class ControllerNode(can.Listener):
         if self._last_safe_stop is not None and now - self._last_safe_stop < self.ts:
             return False  # one safe-stop command per period (the DBC's cycle time)
         self._last_safe_stop = now
-        self._last_counter = (self._last_counter + 1) % 16
+        self._last_counter = (self._last_counter + 1) % e2e.COUNTER_MODULUS
         internals = dict(self.controller.internals)
         internals["status"] = float(int(internals.get("status", 0)) | DiagnosticStatus.INPUTS_STALE)
         safe = Command(self._last_steering, 0.0)

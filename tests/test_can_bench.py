@@ -133,35 +133,40 @@ def test_counter_jump_costs_one_sample_then_the_loop_resynchronises(tmp_path: Pa
     assert result.gateway.safe_stop_at is None
 
 
-def _silent_gateway(tmp_path: Path, steps: int) -> tuple[PlantGateway, SignalLog]:
-    """A plant gateway with nobody answering (a dead controller)."""
+def test_plant_safe_stop_when_commands_are_stale_then_latched() -> None:
+    """Commands for samples 0-4, silence for 5-9, commands again from 10: the plant holds the
+    last command for 3 samples, stops safely at the 4th missing one (speed 0, steering held)
+    and ignores the commands that come back (its own watchdog latches)."""
     scenario = load_scenario("paper")
     params = plant_parameters(scenario, {"speed0": 3.0, "noise_enabled": False})
+    steps = 30
     log = SignalLog(steps)
     bus = open_bus("virtual", "test-silent")
+    codec = Codec()
     gateway = PlantGateway(Plant(params), scenario.build_reference(), scenario.ts, bus.send, log)
     for k in range(steps):
         gateway.publish(k, k * scenario.ts)
-        drain(bus, gateway)
+        if k < 5 or k >= 10:
+            steering = 0.05 if k < 5 else -0.1
+            c = k % 16
+            gateway.on_message_received(
+                codec.encode_command(Command(steering, 3.0), ControlMode.TRACKING, c))
+            for frame in codec.encode_diagnostics({"xe": 0.0, "ye": 0.0, "theta_e": 0.0}, c):
+                gateway.on_message_received(frame)
         gateway.advance(k, lockstep=True)
     bus.shutdown()
-    return gateway, log
-
-
-def test_plant_safe_stop_when_commands_are_stale(tmp_path: Path) -> None:
-    gateway, log = _silent_gateway(tmp_path, 40)
     stats = gateway.stats
-    # Stale after more than 3 samples without a command: safe stop at sample 3 (t = 0.3 s).
-    assert stats.safe_stop_at == pytest.approx(0.3)
-    assert "no valid command" in stats.safe_stop_reason
+    assert stats.safe_stop_at == pytest.approx(0.8)  # samples 5, 6, 7 held; 8 is the 4th
+    assert "no valid command for 4 samples" in stats.safe_stop_reason
     columns = log.columns()
+    np.testing.assert_array_equal(columns["steering_cmd"], [0.05] * steps)  # held, then kept
+    np.testing.assert_array_equal(columns["speed_cmd"], [3.0] * 8 + [0.0] * (steps - 8))
     speed = columns["speed_true"]
     # Decelerates to 0 within the plant's limit (decel_max 6 m/s^2 from 3 m/s: >= 0.5 s).
-    assert speed[-1] <= 1e-9
     assert np.all(np.diff(speed) >= -6.0 * 0.1 - 1e-9)
-    assert np.all(columns["steering_cmd"] == 0.0)  # steering held
-    assert np.all(columns["speed_cmd"] == 0.0)
-    assert int(columns["status"][-1]) & (1 << 5)  # PLANT_SAFE_STOP in the logged status
+    assert speed[-1] <= 1e-6  # first-order approach to 0: 2.5e-8 m/s after 2.2 s
+    status = columns["status"].astype(int)
+    assert not np.any(status[:8] & (1 << 5)) and np.all(status[8:] & (1 << 5))
 
 
 def test_controller_watchdog_commands_a_safe_stop() -> None:
