@@ -165,7 +165,9 @@ def test_plant_safe_stop_when_commands_are_stale_then_latched() -> None:
     # Decelerates to 0 within the plant's limit (decel_max 6 m/s^2 from 3 m/s: >= 0.5 s).
     assert np.all(np.diff(speed) >= -6.0 * 0.1 - 1e-9)
     assert speed[-1] <= 1e-6  # first-order approach to 0: 2.5e-8 m/s after 2.2 s
-    status = columns["status"].astype(int)
+    # No diagnostics arrived for samples 5-7: their status is NaN (not on the bus), read as 0.
+    assert np.all(np.isnan(columns["status"][5:8]))
+    status = np.nan_to_num(columns["status"], nan=0.0).astype(int)
     assert not np.any(status[:8] & (1 << 5)) and np.all(status[8:] & (1 << 5))
 
 
