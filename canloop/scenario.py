@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from canloop.errors import CanloopError
+from canloop.reference_io import read_authors_file, read_reference_csv
 from controllers.planner import (
     DEFAULT_CORNER_RADIUS,
     DEFAULT_TRANSITION_LENGTH,
@@ -143,11 +144,11 @@ class Scenario:
             else:
                 path = spec.resolve()
                 if spec.format == "authors":
-                    trajectory = ReferenceTrajectory.from_authors_file(
+                    trajectory = read_authors_file(
                         path, spec.start_column, self.ts
                     )
                 else:
-                    trajectory = ReferenceTrajectory.from_csv(path, self.ts)
+                    trajectory = read_reference_csv(path, self.ts)
         except CanloopError as error:
             raise CanloopError(f"{where}: {error}") from None
         except ValueError as error:

@@ -8,29 +8,30 @@ wraps it to [-pi, pi).
 
 Two import formats:
 
-- CSV (:meth:`ReferenceTrajectory.from_csv`): a header naming the columns ``t, x, y, yaw,
-  speed, yaw_rate, accel, yaw_accel`` (any order, SI units, ``#`` comment lines allowed).
+- CSV (:meth:`ReferenceTrajectory.parse_csv`; files: :mod:`canloop.reference_io`): a header
+  naming the columns ``t, x, y, yaw, speed, yaw_rate, accel, yaw_accel`` (any order, SI
+  units, ``#`` comment lines allowed).
   ``t`` may be left out when ``ts`` is given (else ts = the median step of ``t`` to 12
   significant digits; the steps must agree with it to 1e-6 relative). ``accel`` and
   ``yaw_accel`` may be left out and are then derived from ``speed`` and ``yaw_rate`` by finite
   differences (``numpy.gradient``: second-order central differences inside, first-order
   one-sided at the two ends).
-- The authors' planner file (:meth:`ReferenceTrajectory.from_authors_file`): 6 comma-separated
+- The authors' planner file (:meth:`ReferenceTrajectory.parse_authors`): 6 comma-separated
   rows x N columns, rows x, y, theta, v, steering, omega; one column per sample at Ts.
   v_dot and omega_dot are derived as above; the steering row must be numeric and is dropped.
 """
 
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import dataclass, fields
-from pathlib import Path
 
 import numpy as np
 
 from controllers.types import ReferenceSample
 
-#: Columns of the CSV format, in the order :meth:`ReferenceTrajectory.to_csv` writes them.
+#: Columns of the CSV format, in the order :meth:`ReferenceTrajectory.csv_text` writes them.
 CSV_COLUMNS: tuple[str, ...] = ("t", "x", "y", "yaw", "speed", "yaw_rate", "accel", "yaw_accel")
 #: Columns a CSV must have (``t`` is needed unless ``ts`` is given).
 CSV_REQUIRED: tuple[str, ...] = ("x", "y", "yaw", "speed", "yaw_rate")
@@ -127,21 +128,26 @@ class ReferenceTrajectory:
         )
 
     # ------------------------------------------------------------------ CSV
-    def to_csv(self, path: str | Path) -> None:
-        """Write the CSV format (header ``t,x,y,yaw,...``; full double precision)."""
+    def csv_text(self) -> str:
+        """The CSV format (header ``t,x,y,yaw,...``; 17 significant digits: a reload is exact)."""
         table = np.column_stack([getattr(self, name) for name in CSV_COLUMNS])
-        np.savetxt(Path(path), table, delimiter=",", fmt="%.17g", header=",".join(CSV_COLUMNS),
+        buffer = io.StringIO()
+        np.savetxt(buffer, table, delimiter=",", fmt="%.17g", header=",".join(CSV_COLUMNS),
                    comments="")
+        return buffer.getvalue()
 
     @classmethod
-    def from_csv(cls, path: str | Path, ts: float | None = None) -> ReferenceTrajectory:
-        """Read a CSV of sampled references (see the module docstring for the format).
+    def parse_csv(
+        cls, text: str, source: str = "<csv>", ts: float | None = None
+    ) -> ReferenceTrajectory:
+        """Parse a CSV of sampled references (see the module docstring for the format).
 
-        ``ts`` is required when the file has no ``t`` column; when both are present they must
-        agree. Yaw is unwrapped on import. ValueError (one line: file, line, column) on bad input.
+        ``ts`` is required when the text has no ``t`` column; when both are present they must
+        agree. Yaw is unwrapped. ValueError (one line: source, line, column) on bad input.
+        Reading files is the caller's job (canloop.reference_io): this module does no I/O.
         """
-        path = Path(path)
-        lines = _read_lines(path)
+        path = source
+        lines = text.splitlines()
         numbered = [
             (number, line.strip())
             for number, line in enumerate(lines, start=1)
@@ -218,19 +224,19 @@ class ReferenceTrajectory:
 
     # ------------------------------------------------------- authors' file
     @classmethod
-    def from_authors_file(
-        cls, path: str | Path, start_column: int = 1, ts: float = 0.1
+    def parse_authors(
+        cls, text: str, source: str = "<authors>", start_column: int = 1, ts: float = 0.1
     ) -> ReferenceTrajectory:
-        """Read the authors' planner file (6 rows x N columns, see the module docstring).
+        """Parse the authors' planner format (6 rows x N columns, see the module docstring).
 
         ``start_column`` is 1-based (their scripts start at 5, 1670 or 2320); t starts at 0
         there. v_dot and omega_dot are derived on the whole file, then cut, so the first
         sample's derivative uses its real neighbours. Yaw is unwrapped.
         """
-        path = Path(path)
+        path = source
         if not (isinstance(ts, int | float) and math.isfinite(ts) and ts > 0.0):
             raise ValueError(f"ts must be a finite number > 0, got {ts!r}")
-        lines = [line for line in _read_lines(path) if line.strip()]
+        lines = [line for line in text.splitlines() if line.strip()]
         if len(lines) != len(AUTHORS_ROWS):
             raise ValueError(
                 f"{path}: {len(lines)} non-empty rows, expected {len(AUTHORS_ROWS)} "
@@ -278,15 +284,6 @@ class ReferenceTrajectory:
         )
 
     __hash__ = None  # type: ignore[assignment]  # arrays are not hashable
-
-
-def _read_lines(path: Path) -> list[str]:
-    try:
-        return path.read_text(encoding="utf-8").splitlines()
-    except FileNotFoundError:
-        raise ValueError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ValueError(f"{path}: cannot read ({error})") from None
 
 
 def _parse_number(cell: str, where: str) -> float:

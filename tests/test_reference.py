@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from canloop.reference_io import read_authors_file, read_reference_csv, write_reference_csv
 from controllers.planner import plan_reference
 from controllers.reference import ReferenceTrajectory, wrap_angle
 
@@ -77,9 +78,9 @@ def test_invalid_trajectory_raises(overrides: dict, message: str) -> None:
 def test_csv_round_trip_is_exact(tmp_path: Path) -> None:
     reference = plan_reference([(0.0, 0.0), (40.0, 0.0), (40.0, 40.0)], closed=False)
     path = tmp_path / "ref.csv"
-    reference.to_csv(path)
+    write_reference_csv(reference, path)
     assert path.read_text().splitlines()[0] == "t,x,y,yaw,speed,yaw_rate,accel,yaw_accel"
-    assert ReferenceTrajectory.from_csv(path) == reference  # %.17g round-trips doubles
+    assert read_reference_csv(path) == reference  # %.17g round-trips doubles
 
 
 def test_csv_without_t_and_derivatives(tmp_path: Path) -> None:
@@ -94,7 +95,7 @@ def test_csv_without_t_and_derivatives(tmp_path: Path) -> None:
     lines = ["# user reference, SI units", "x,y,yaw,speed,yaw_rate"]
     lines += [f"{k},0,{yaw[k]:.17g},{speed[k]:.17g},{yaw_rate[k]:.17g}" for k in range(20)]
     path.write_text("\n".join(lines) + "\n")
-    reference = ReferenceTrajectory.from_csv(path, ts=ts)
+    reference = read_reference_csv(path, ts=ts)
     np.testing.assert_allclose(reference.t, t, atol=1e-12)
     np.testing.assert_allclose(reference.accel, 0.5, atol=1e-9)
     np.testing.assert_allclose(reference.yaw_accel[1:-1], 0.4 * t[1:-1], atol=1e-9)
@@ -107,7 +108,7 @@ def test_csv_unwraps_yaw(tmp_path: Path) -> None:
     path = tmp_path / "ref.csv"
     rows = [f"{0.1 * k:.17g},0,0,{yaw[k]:.17g},1,1" for k in range(4)]
     path.write_text("t,x,y,yaw,speed,yaw_rate\n" + "\n".join(rows) + "\n")
-    reference = ReferenceTrajectory.from_csv(path)
+    reference = read_reference_csv(path)
     assert np.max(np.abs(np.diff(reference.yaw))) < 0.2
     assert reference.ts == pytest.approx(0.1, abs=1e-15)
 
@@ -136,13 +137,13 @@ def test_bad_csv_gives_one_line_value_error(
     path = tmp_path / "bad.csv"
     path.write_text(text)
     with pytest.raises(ValueError, match=message) as info:
-        ReferenceTrajectory.from_csv(path, ts=ts)
+        read_reference_csv(path, ts=ts)
     assert "\n" not in str(info.value) and str(path) in str(info.value)
 
 
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="file not found"):
-        ReferenceTrajectory.from_csv(tmp_path / "none.csv", ts=0.1)
+        read_reference_csv(tmp_path / "none.csv", ts=0.1)
 
 
 def write_authors(path: Path, rows: list[list[float]]) -> None:
@@ -160,7 +161,7 @@ def test_authors_format_on_a_synthetic_file(tmp_path: Path) -> None:
             [2.0] * n, [0.1] * n, list(0.2 + 0.01 * t)]
     path = tmp_path / "authors.txt"
     write_authors(path, rows)
-    reference = ReferenceTrajectory.from_authors_file(path, start_column=11, ts=ts)
+    reference = read_authors_file(path, start_column=11, ts=ts)
     assert len(reference) == n - 10
     assert reference.t[0] == 0.0 and reference.ts == ts
     assert reference.x[0] == rows[0][10]
@@ -184,20 +185,20 @@ def test_bad_authors_file(tmp_path: Path, mutate, kwargs: dict, message: str) ->
     path = tmp_path / "authors.txt"
     write_authors(path, mutate(rows))
     with pytest.raises(ValueError, match=message):
-        ReferenceTrajectory.from_authors_file(path, **kwargs)
+        read_authors_file(path, **kwargs)
 
 
 def test_authors_file_non_numeric_cell(tmp_path: Path) -> None:
     path = tmp_path / "authors.txt"
     path.write_text("0,1\n0,1\n0,1\n0,x\n0,1\n0,1\n")
     with pytest.raises(ValueError, match=r":4 \(speed\), column 2: 'x' is not a number"):
-        ReferenceTrajectory.from_authors_file(path)
+        read_authors_file(path)
 
 
 # ----------------------------------------------------------------- the real authors' file
 @needs_authors_file
 def test_authors_file_shape_and_speed_range() -> None:
-    reference = ReferenceTrajectory.from_authors_file(AUTHORS_FILE)
+    reference = read_authors_file(AUTHORS_FILE)
     assert len(reference) == 2525
     assert reference.duration == pytest.approx(252.4, abs=1e-9)
     # the README rounds the top speed to 17.5 m/s; the file's maximum is 17.536 m/s
@@ -256,8 +257,8 @@ def test_authors_file_steering_row_uses_0758_m() -> None:
 
 @needs_authors_file
 def test_authors_start_column_cuts_after_deriving() -> None:
-    full = ReferenceTrajectory.from_authors_file(AUTHORS_FILE)
-    cut = ReferenceTrajectory.from_authors_file(AUTHORS_FILE, start_column=1670)
+    full = read_authors_file(AUTHORS_FILE)
+    cut = read_authors_file(AUTHORS_FILE, start_column=1670)
     assert len(cut) == 2525 - 1669 and cut.t[0] == 0.0
     assert cut.x[0] == full.x[1669] and cut.accel[0] == full.accel[1669]
     assert cut.yaw[0] == full.yaw[1669]

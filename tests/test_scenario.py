@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from canloop.errors import CanloopError
+from canloop.reference_io import write_reference_csv
 from canloop.scenario import (
     FileReference,
     WaypointReference,
@@ -129,7 +130,7 @@ def test_waypoint_scenario_equals_direct_planner_call(tmp_path: Path) -> None:
 
 def test_csv_reference_relative_to_the_scenario(tmp_path: Path) -> None:
     reference = plan_reference([(0, 0), (30, 0)])
-    reference.to_csv(tmp_path / "ref.csv")
+    write_reference_csv(reference, tmp_path / "ref.csv")
     (tmp_path / "s.toml").write_text('[reference]\nfile = "ref.csv"\nformat = "csv"\n')
     assert load_scenario(tmp_path / "s.toml").build_reference() == reference
     (tmp_path / "s2.toml").write_text('ts = 0.2\n[reference]\nfile = "ref.csv"\n')
@@ -142,7 +143,7 @@ def test_reference_file_found_through_the_data_dir_variable(
 ) -> None:
     data = tmp_path / "data"
     data.mkdir()
-    plan_reference([(0, 0), (30, 0)]).to_csv(data / "elsewhere.csv")
+    write_reference_csv(plan_reference([(0, 0), (30, 0)]), data / "elsewhere.csv")
     scenario_dir = tmp_path / "scenarios"
     scenario_dir.mkdir()
     (scenario_dir / "s.toml").write_text('[reference]\nfile = "elsewhere.csv"\n')
