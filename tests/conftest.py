@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# --- hypothesis: never depend on wall-clock speed; reproducible examples in CI -------------
+
+settings.register_profile("canloop", deadline=None)
+settings.register_profile("ci", deadline=None, derandomize=True, print_blob=True)
+settings.load_profile("ci" if os.environ.get("CI") == "true" else "canloop")
 
 # --- plant FMU fixtures (fmu/) -------------------------------------------------------------
 
