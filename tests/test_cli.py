@@ -120,3 +120,22 @@ def test_output_path_that_is_a_file_is_a_one_line_error(tmp_path: Path,
     target.write_text("x")
     assert main(["sim", "--scenario", "paper", "--steps", "2", "-o", str(target)]) == 2
     assert "is not a folder" in capsys.readouterr().err
+
+
+def test_laws_lists_every_gain_and_option_the_registry_accepts(
+    capsys: pytest.CaptureFixture,
+) -> None:
+    from controllers.registry import default_gains, default_options, make_controller
+
+    assert main(["laws"]) == 0
+    out = capsys.readouterr().out
+    for law in ("lyapunov", "smc"):
+        for name in (*default_gains(law), *default_options(law)):
+            assert f"    {name} " in out, (law, name)
+    # every listed choice is one make_controller accepts
+    for line in out.splitlines():
+        if "one of" in line:
+            name = line.split()[0]
+            law = "lyapunov" if name == "error_frame" else "smc"
+            for choice in line.split("one of", 1)[1].split(","):
+                make_controller(law, options={name: choice.strip()})
