@@ -120,6 +120,34 @@ def _outputs() -> list[Variable]:
     return [v for v in VARIABLES if v.causality == "output"]
 
 
+def _variable_attributes(variable: Variable) -> list[str]:
+    """name, valueReference, causality, variability, initial, description (both versions)."""
+    attributes = [
+        f'name="{variable.name}"',
+        f'valueReference="{value_reference(variable.name)}"',
+        f'causality="{variable.causality}"',
+        f'variability="{_variability(variable)}"',
+    ]
+    if variable.causality == "parameter":
+        attributes.append('initial="exact"')
+    elif variable.causality == "output":
+        attributes.append('initial="calculated"')
+    attributes.append(f"description={quoteattr(variable.description)}")
+    return attributes
+
+
+def _type_attributes(variable: Variable) -> list[str]:
+    """unit, min, max, start: on the type element in FMI 2.0, on the variable in FMI 3.0."""
+    attributes = []
+    if variable.kind == "Real" and variable.unit:
+        attributes.append(f'unit="{variable.unit}"')
+    for name in ("min", "max", "start"):
+        value = getattr(variable, name)
+        if value is not None:
+            attributes.append(f'{name}="{_format_value(variable, value)}"')
+    return attributes
+
+
 def model_description_fmi2() -> str:
     """The FMI 2.0 co-simulation modelDescription.xml."""
     lines = [
@@ -141,26 +169,8 @@ def model_description_fmi2() -> str:
     # No "time" variable here: it is optional in FMI 2.0 and FMI Library (used by libcosim)
     # rejects an independent variable without a start value. fmi2GetReal(vr 0) still works.
     for variable in VARIABLES:
-        attributes = [
-            f'name="{variable.name}"',
-            f'valueReference="{value_reference(variable.name)}"',
-            f'causality="{variable.causality}"',
-            f'variability="{_variability(variable)}"',
-        ]
-        if variable.causality == "parameter":
-            attributes.append('initial="exact"')
-        elif variable.causality == "output":
-            attributes.append('initial="calculated"')
-        attributes.append(f"description={quoteattr(variable.description)}")
-        type_attributes = []
-        if variable.kind == "Real" and variable.unit:
-            type_attributes.append(f'unit="{variable.unit}"')
-        if variable.min is not None:
-            type_attributes.append(f'min="{_format_value(variable, variable.min)}"')
-        if variable.max is not None:
-            type_attributes.append(f'max="{_format_value(variable, variable.max)}"')
-        if variable.start is not None:
-            type_attributes.append(f'start="{_format_value(variable, variable.start)}"')
+        attributes = _variable_attributes(variable)
+        type_attributes = _type_attributes(variable)
         lines.append(
             f"    <ScalarVariable {' '.join(attributes)}>"
             f"<{variable.kind} {' '.join(type_attributes)}/></ScalarVariable>".replace(" />", "/>")
@@ -194,25 +204,7 @@ def model_description_fmi3() -> str:
         'variability="continuous" description="Simulation time" unit="s"/>',
     ]
     for variable in VARIABLES:
-        attributes = [
-            f'name="{variable.name}"',
-            f'valueReference="{value_reference(variable.name)}"',
-            f'causality="{variable.causality}"',
-            f'variability="{_variability(variable)}"',
-        ]
-        if variable.causality == "parameter":
-            attributes.append('initial="exact"')
-        elif variable.causality == "output":
-            attributes.append('initial="calculated"')
-        attributes.append(f"description={quoteattr(variable.description)}")
-        if variable.kind == "Real" and variable.unit:
-            attributes.append(f'unit="{variable.unit}"')
-        if variable.min is not None:
-            attributes.append(f'min="{_format_value(variable, variable.min)}"')
-        if variable.max is not None:
-            attributes.append(f'max="{_format_value(variable, variable.max)}"')
-        if variable.start is not None:
-            attributes.append(f'start="{_format_value(variable, variable.start)}"')
+        attributes = _variable_attributes(variable) + _type_attributes(variable)
         lines.append(f"    <{_FMI3_TYPES[variable.kind]} {' '.join(attributes)}/>")
     lines += ["  </ModelVariables>", "  <ModelStructure>"]
     lines += [
