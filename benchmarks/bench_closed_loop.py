@@ -11,9 +11,8 @@ closed-loop steps/s for the kinematic plant (a 250 s scenario in well under a se
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
-from collections.abc import Callable
+
+from timing import median_seconds
 
 from canloop.scenario import load_scenario
 from canloop.sim import run_closed_loop
@@ -21,15 +20,6 @@ from controllers.registry import make_controller
 from fmu.python_model import KINEMATIC_PARAMETERS, PythonPlant
 
 TARGET_STEPS_PER_S = 20_000
-
-
-def median_time(action: Callable[[], object], repeats: int) -> float:
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        action()
-        samples.append(time.perf_counter() - start)
-    return statistics.median(samples)
 
 
 def controller_step_us(law: str, repeats: int, batch: int = 5000) -> float:
@@ -43,7 +33,7 @@ def controller_step_us(law: str, repeats: int, batch: int = 5000) -> float:
         for pose, ref in zip(poses, refs, strict=True):
             controller.step(pose, ref, 0.1)
 
-    return median_time(run, repeats) / len(refs) * 1e6
+    return median_seconds(run, repeats) / len(refs) * 1e6
 
 
 def numpy_plant(params: dict[str, float | int | bool]) -> PythonPlant:
@@ -65,8 +55,8 @@ def main() -> None:
     for law in ("lyapunov", "smc"):
         step_us = controller_step_us(law, args.repeats)
         n = run_closed_loop(scenario, law).metrics.samples  # warm-up; also the step count
-        fmu_s = median_time(lambda law=law: run_closed_loop(scenario, law), args.repeats)
-        numpy_s = median_time(
+        fmu_s = median_seconds(lambda law=law: run_closed_loop(scenario, law), args.repeats)
+        numpy_s = median_seconds(
             lambda law=law: run_closed_loop(scenario, law, plant_factory=numpy_plant),
             args.repeats,
         )

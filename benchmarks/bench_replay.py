@@ -14,11 +14,11 @@ group the replayed answers + compare bit-exact (everything `canloop replay` does
 from __future__ import annotations
 
 import argparse
-import statistics
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
+
+from timing import median_seconds
 
 from can_bridge.bench import BenchOptions, run_bench
 from can_bridge.compare import Outcome, compare_tables
@@ -28,15 +28,6 @@ from canloop.scenario import Scenario, load_scenario
 from canloop.sim import plant_parameters, resolve_controller, run_closed_loop
 
 FALLBACK_SCENARIO = "paper"
-
-
-def median_seconds(action: Callable[[], object], repeats: int) -> float:
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        action()
-        samples.append(time.perf_counter() - start)
-    return statistics.median(samples)
 
 
 def load(name: str) -> Scenario:
