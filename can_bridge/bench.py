@@ -42,9 +42,11 @@ from canloop.scenario import Scenario
 from canloop.sim import (
     PlantLike,
     RunResult,
+    close_plant,
     fmu_plant_factory,
     plant_parameters,
     raise_if_failed,
+    recorded_columns,
     resolve_controller,
     sample_count,
     wheelbase_of,
@@ -268,14 +270,8 @@ def run_bench(
             proc.kill()
         for bus in buses:
             bus.shutdown()
-        close = getattr(plant, "close", None)
-        if close is not None:
-            close()
-    if log.rows == 0:
-        if failure is not None:
-            raise failure
-        raise CanloopError("the bench ended before its first sample")
-    columns = log.columns()
+        close_plant(plant)
+    columns = recorded_columns(log, failure)
     run = RunResult(
         scenario=scenario, law=law, gains=merged_gains, options=dict(merged_options),
         plant_parameters=params, quantized=True, columns=columns,

@@ -186,14 +186,8 @@ def run_closed_loop(
     except Exception as error:  # kept: every sample recorded so far goes to the run folder
         failure = error
     finally:
-        close = getattr(plant, "close", None)
-        if close is not None:
-            close()
-    if log.rows == 0:
-        if failure is not None:
-            raise failure
-        raise CanloopError("the run was interrupted before its first sample")
-    columns = log.columns()
+        close_plant(plant)
+    columns = recorded_columns(log, failure)
     result = RunResult(
         scenario=scenario,
         law=law,
@@ -208,6 +202,22 @@ def run_closed_loop(
     )
     raise_if_failed(failure, result, result.meta, log.rows)
     return result
+
+
+def close_plant(plant: PlantLike) -> None:
+    """Close the plant if it has resources (the FMU does; a plain-numpy model does not)."""
+    close = getattr(plant, "close", None)
+    if close is not None:
+        close()
+
+
+def recorded_columns(log: SignalLog, failure: BaseException | None) -> dict[str, np.ndarray]:
+    """The log's columns; with no sample recorded, the failure itself (or a one-line error)."""
+    if log.rows == 0:
+        if failure is not None:
+            raise failure
+        raise CanloopError("the run ended before its first sample")
+    return log.columns()
 
 
 class RunAbortedError(CanloopError):
