@@ -115,7 +115,9 @@ def test_bad_frames_are_counted_and_never_reach_the_controller(tmp_path: Path) -
     assert len(list(can.LogReader(tmp_path / "bus.log"))) == 30 * FRAMES_PER_SAMPLE + 1 + 5
 
 
-def test_counter_jump_costs_one_sample_then_the_loop_resynchronises(tmp_path: Path) -> None:
+def test_a_stray_counter_is_rejected_and_costs_no_real_command(tmp_path: Path) -> None:
+    """E2E receiver state machine (issue 12): a wrong-sequence frame does not move the
+    expected counter, so the real frames after it stay in sequence and are all accepted."""
     channel = "test-counter"
     injector = open_bus("virtual", channel)
     codec = Codec()
@@ -128,8 +130,8 @@ def test_counter_jump_costs_one_sample_then_the_loop_resynchronises(tmp_path: Pa
                            steps=30, plant_factory=lambda p: _Injector(p))  # fmt: skip
     finally:
         injector.shutdown()
-    assert result.controller_rejections[RejectReason.COUNTER.value] >= 1
-    assert 1 <= result.gateway.missed_commands <= 2  # held the last command meanwhile
+    assert result.controller_rejections[RejectReason.COUNTER.value] == 1  # the stray frame
+    assert result.gateway.missed_commands == 0
     assert result.gateway.safe_stop_at is None
 
 

@@ -376,12 +376,14 @@ def test_raw_value_outside_the_physical_range_is_a_range_rejection(message_name,
                                           RejectReason}  # fmt: skip
 
 
-def test_range_rejection_still_advances_the_counter() -> None:
-    """E2E state follows every CRC-valid frame, so the next good frame is in sequence."""
+def test_range_rejection_never_advances_the_counter() -> None:
+    """Only a valid frame moves the E2E state: after a range failure with counter 1 the
+    sender's next valid frame (1 again, or 2 after a loss) is judged against counter 0."""
     codec = Codec()
     bad = _raw_frame("ControlCommand", {"SteeringAngleCmd": 0, "SpeedCmd": 32767,
                                         "ControlMode": 1}, counter=1)  # fmt: skip
-    assert _reasons(codec, [_command(0), bad, _command(2)]) == [None, RejectReason.RANGE, None]
+    assert _reasons(codec, [_command(0), bad, _command(1)]) == [None, RejectReason.RANGE, None]
+    assert codec.tracker.last_valid(0x100) == 1
 
 
 def test_rejection_counter_counts_by_reason() -> None:
