@@ -37,12 +37,13 @@ from pathlib import Path
 
 import can
 
-from can_bridge.bench import BenchOptions, BenchResult, percentiles_ms, run_bench
-from can_bridge.bench import _sleep_until as sleep_until  # the bench's own pacing
 from can_bridge.busload import bus_load, frame_bits
-from canloop.scenario import Scenario, load_scenario
+from canloop.bench import BenchOptions, BenchResult, percentiles_ms, run_bench
+from canloop.bench import _sleep_until as sleep_until  # the bench's own pacing
+from canloop.scenarios import load_scenario
 from canloop.sim import plant_parameters, resolve_controller, run_closed_loop
-from controllers.types import ReferenceSample, VehiclePose
+from core.scenario import Scenario
+from core.types import ReferenceSample, VehiclePose
 from dbc import load_database
 from fmu.plant import Plant
 

@@ -14,7 +14,7 @@ import argparse
 
 from timing import median_seconds
 
-from canloop.scenario import load_scenario
+from canloop.scenarios import load_scenario
 from canloop.sim import run_closed_loop
 from controllers.registry import make_controller
 from fmu.python_model import KINEMATIC_PARAMETERS, PythonPlant

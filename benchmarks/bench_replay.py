@@ -20,12 +20,15 @@ from pathlib import Path
 
 from timing import median_seconds
 
-from can_bridge.bench import BenchOptions, run_bench
-from can_bridge.compare import Outcome, compare_tables
-from can_bridge.replay import read_log, replay_offline, replayed_table, sample_table
-from canloop.errors import CanloopError
-from canloop.scenario import Scenario, load_scenario
+from can_bridge.logs import read_log
+from can_bridge.sample_table import replayed_table, sample_table
+from canloop.bench import BenchOptions, run_bench
+from canloop.replay.compare import Outcome, compare_tables
+from canloop.replay.driver import replay_offline
+from canloop.scenarios import load_scenario
 from canloop.sim import plant_parameters, resolve_controller, run_closed_loop
+from core.errors import CanloopError
+from core.scenario import Scenario
 
 FALLBACK_SCENARIO = "paper"
 

@@ -17,7 +17,7 @@ from typing import Any
 import can
 from can.interfaces.virtual import VirtualBus
 
-from canloop.errors import CanloopError
+from core.errors import CanloopError
 
 #: Interfaces the bench refuses: udp_multicast would put bench traffic on the network.
 FORBIDDEN_INTERFACES = frozenset({"udp_multicast"})

@@ -2,7 +2,7 @@
 
 Every layout and scale factor comes from ``dbc/canloop.dbc`` through cantools
 (``Message.encode`` / ``Message.decode``, strict); this module only maps the domain types of
-``controllers.types`` to DBC signal names (``SIGNAL_MAP``) and adds AUTOSAR E2E Profile 2
+``core.types`` to DBC signal names (``SIGNAL_MAP``) and adds AUTOSAR E2E Profile 2
 (``can_bridge.e2e``). One sample k is several frames that all carry alive counter k mod 16;
 ``SampleAssembler`` hands out a sample only when all of its frames with one counter arrived.
 
@@ -31,8 +31,8 @@ import cantools
 from cantools.database.can import Database
 
 from can_bridge import e2e
-from controllers.status import ControllerStatus
-from controllers.types import Command, ReferenceSample, VehiclePose
+from core.status import ControllerStatus
+from core.types import Command, ReferenceSample, VehiclePose
 from dbc import e2e_data_id, load_database
 
 CRC_SUFFIX = "_CRC"
@@ -63,7 +63,7 @@ class RunState(IntEnum):
 
 class DiagnosticStatus(IntFlag):
     """Bits of ControllerSurfaces.ControllerStatus (the diagnostics' ``status``): the
-    controller's own bits (controllers/status.py, defined there once) plus the bench's."""
+    controller's own bits (core/status.py, defined there once) plus the bench's."""
 
     SPEED_GUARD = int(ControllerStatus.SPEED_GUARD)
     STEERING_SATURATED = int(ControllerStatus.STEERING_SATURATED)

@@ -30,8 +30,8 @@ from can_bridge.codec import (
     SampleAssembler,
     SampleKind,
 )
-from controllers.registry import Controller
-from controllers.types import Command, ReferenceSample, VehiclePose
+from core.controller import Controller
+from core.types import Command, ReferenceSample, VehiclePose
 
 STALE_SAMPLES = 3
 

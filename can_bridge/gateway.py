@@ -36,10 +36,10 @@ from can_bridge.codec import (
     SampleKind,
     sample_counter,
 )
-from canloop.runlog import SignalLog
-from canloop.sim import PlantLike, log_row
-from controllers.reference import ReferenceTrajectory
-from controllers.types import Command, ReferenceSample, VehiclePose
+from core.loop import PlantLike, log_row
+from core.reference import ReferenceTrajectory
+from core.runlog import SignalLog
+from core.types import Command, ReferenceSample, VehiclePose
 
 STALE_SAMPLES = 3
 _NO_INTERNALS = {"xe": math.nan, "ye": math.nan, "theta_e": math.nan, "s1": math.nan,

@@ -2,7 +2,7 @@
 
 candump ``.log`` by default (it keeps simulated timestamps as they are); ``.blf``/``.asc`` and
 the other python-can formats by suffix. The writer is always stopped -- on normal end, on
-errors and on SIGINT/SIGTERM (taken between samples, canloop.interrupts) -- because python-can's
+errors and on SIGINT/SIGTERM (taken between samples, core.interrupts) -- because python-can's
 BLF/ASC writers lose their tail otherwise.
 """
 
@@ -13,7 +13,7 @@ from types import TracebackType
 
 import can
 
-from canloop.errors import CanloopError
+from core.errors import CanloopError
 
 
 class BusRecorder:

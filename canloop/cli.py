@@ -8,7 +8,7 @@ import pkgutil
 import sys
 
 from canloop import __version__
-from canloop.errors import CanloopError
+from core.errors import CanloopError
 
 
 def build_parser() -> argparse.ArgumentParser:

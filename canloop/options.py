@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from canloop.errors import CanloopError
+from core.errors import CanloopError
 
 
 def parse_value(text: str) -> float | int | bool | str:

@@ -7,10 +7,10 @@ import time
 from pathlib import Path
 
 from canloop import __version__
-from canloop.errors import CanloopError
-from canloop.metrics import metrics_markdown
-from canloop.runlog import write_json, write_signals
 from canloop.sim import RunResult
+from core.errors import CanloopError
+from core.metrics import metrics_markdown
+from core.runlog import write_json, write_signals
 
 
 def default_run_dir(scenario: str, law: str, root: Path = Path("runs")) -> Path:

@@ -16,14 +16,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controllers.error_model import TrackingError, real_frame_errors, reference_frame_errors
-from controllers.status import ControllerStatus
 from controllers.steering import (
     DEFAULT_GUARD_SPEED,
     DEFAULT_STEERING_MAX,
     steering_from_yaw_rate,
 )
-from controllers.types import Command, ReferenceSample, VehiclePose
 from controllers.validation import (
     check_choice,
     check_finite,
@@ -31,6 +28,9 @@ from controllers.validation import (
     check_positive,
     check_step_inputs,
 )
+from core.error_model import TrackingError, real_frame_errors, reference_frame_errors
+from core.status import ControllerStatus
+from core.types import Command, ReferenceSample, VehiclePose
 
 # Paper, Section IV.A: gains tuned by trial and error.
 K1 = 0.9  # longitudinal error gain [1/s]

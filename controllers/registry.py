@@ -1,45 +1,20 @@
-"""The controller protocol the bench calls, and construction of a law by name.
+"""Construction of a control law by name (the protocol it implements: core.controller).
 
     controller = make_controller("smc", gains={"P2": 2.0}, options={"switching": "tanh"})
     command = controller.step(measurement, reference, dt)      # once per sample
     controller.internals    # xe, ye, theta_e, s1, s2, omega_cmd, v_cmd, status (floats)
 
-status holds the int bit field of controllers.status.ControllerStatus as a float.
+status holds the int bit field of core.status.ControllerStatus as a float.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from typing import Protocol, runtime_checkable
 
 from controllers.lyapunov import LyapunovController, LyapunovGains, LyapunovOptions
 from controllers.sliding_mode import SlidingModeController, SlidingModeGains, SlidingModeOptions
-from controllers.types import Command, ReferenceSample, VehiclePose
-
-#: Keys every controller's `internals` holds, in the order the diagnostics log them.
-INTERNAL_KEYS = ("xe", "ye", "theta_e", "s1", "s2", "omega_cmd", "v_cmd", "status")
-
-
-@runtime_checkable
-class Controller(Protocol):
-    """One path-following law with explicit state."""
-
-    law: str
-
-    def reset(self) -> None:
-        """Return to the freshly constructed state."""
-        ...
-
-    def step(self, measurement: VehiclePose, reference: ReferenceSample, dt: float) -> Command:
-        """Compute the command for one sample of length dt [s]."""
-        ...
-
-    @property
-    def internals(self) -> dict[str, float]:
-        """Values of the last step (INTERNAL_KEYS), all finite floats."""
-        ...
-
+from core.controller import INTERNAL_KEYS, Controller
 
 LAWS: dict[str, type] = {"lyapunov": LyapunovController, "smc": SlidingModeController}
 
@@ -88,3 +63,13 @@ def make_controller(
         _build("gain", law, gains_type, gains),
         _build("option", law, options_type, options),
     )
+
+
+__all__ = [
+    "INTERNAL_KEYS",
+    "LAWS",
+    "Controller",
+    "default_gains",
+    "default_options",
+    "make_controller",
+]

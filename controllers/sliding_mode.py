@@ -28,19 +28,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controllers.error_model import (
-    ErrorRates,
-    TrackingError,
-    reference_frame_error_rates,
-    reference_frame_errors,
-)
-from controllers.status import ControllerStatus
 from controllers.steering import (
     DEFAULT_GUARD_SPEED,
     DEFAULT_STEERING_MAX,
     steering_from_yaw_rate,
 )
-from controllers.types import Command, ReferenceSample, VehiclePose
 from controllers.validation import (
     check_choice,
     check_finite,
@@ -48,6 +40,14 @@ from controllers.validation import (
     check_positive,
     check_step_inputs,
 )
+from core.error_model import (
+    ErrorRates,
+    TrackingError,
+    reference_frame_error_rates,
+    reference_frame_errors,
+)
+from core.status import ControllerStatus
+from core.types import Command, ReferenceSample, VehiclePose
 
 # Paper, Table I.
 K1 = 0.22  # s1 = xe' + k1 xe [1/s]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 
-from controllers.types import ReferenceSample, VehiclePose
+from core.types import ReferenceSample, VehiclePose
 
 _POSE_FIELDS = ("x", "y", "yaw", "speed", "yaw_rate", "steering_angle")
 _REFERENCE_FIELDS = ("x", "y", "yaw", "speed", "yaw_rate", "accel", "yaw_accel")

@@ -7,7 +7,7 @@ from pathlib import Path
 import cantools
 from cantools.database.can import Database
 
-from canloop.errors import CanloopError
+from core.errors import CanloopError
 
 DBC_PATH = Path(__file__).with_name("canloop.dbc")
 

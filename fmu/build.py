@@ -21,7 +21,7 @@ from pathlib import Path
 import fmpy
 from fmpy.build import build_platform_binary
 
-from canloop.errors import CanloopError
+from core.errors import CanloopError
 from fmu import model_description
 
 SOURCE_DIR = Path(__file__).resolve().parent / "src"

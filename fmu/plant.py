@@ -21,8 +21,8 @@ import fmpy
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi3 import FMU3Slave
 
-from canloop.errors import CanloopError
-from controllers.types import VehiclePose
+from core.errors import CanloopError
+from core.types import VehiclePose
 from fmu.build import ensure_fmu
 from fmu.variables import BY_NAME, INPUTS, OUTPUTS, PARAMETERS, value_reference
 

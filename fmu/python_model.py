@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
-from controllers.types import VehiclePose
+from core.types import VehiclePose
 from fmu.variables import BY_NAME
 
 #: The parameters this model uses, with the FMU's defaults.

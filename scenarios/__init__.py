@@ -1,4 +1,4 @@
-"""Bundled scenario files (``*.toml``); see ``canloop.scenario`` for the schema."""
+"""Bundled scenario files (``*.toml``); see ``core.scenario`` for the schema."""
 
 from pathlib import Path
 

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.error_model import reference_frame_errors
 from controllers.registry import Controller, make_controller
-from controllers.types import ReferenceSample, VehiclePose
+from core.error_model import reference_frame_errors
+from core.types import ReferenceSample, VehiclePose
 
 WHEELBASE = 1.794  # CVC car [m]
 SAMPLE_TIME = 0.1  # paper Ts [s]

@@ -26,7 +26,7 @@ from uml_support import require_uml
 
 from can_bridge import uml
 from can_bridge.codec import Codec, ControlMode, Decoded, DiagnosticStatus, RunState, SampleKind
-from canloop.runlog import read_signals
+from core.runlog import read_signals
 from dbc import DBC_PATH, load_database
 from fmu.variables import BY_NAME
 

@@ -11,16 +11,16 @@ import can
 import numpy as np
 import pytest
 
-from can_bridge.bench import BenchOptions, drain, run_bench
 from can_bridge.bus import open_bus
 from can_bridge.codec import Codec, ControlMode, Decoded, RejectReason, SampleKind
 from can_bridge.controller_node import ControllerNode
 from can_bridge.gateway import PlantGateway
-from canloop.runlog import SignalLog
-from canloop.scenario import load_scenario
+from canloop.bench import BenchOptions, drain, run_bench
+from canloop.scenarios import load_scenario
 from canloop.sim import plant_parameters, run_closed_loop
 from controllers.registry import make_controller
-from controllers.types import Command, ReferenceSample, VehiclePose
+from core.runlog import SignalLog
+from core.types import Command, ReferenceSample, VehiclePose
 from fmu.plant import Plant
 
 STEPS = 150

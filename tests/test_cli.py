@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from canloop.cli import main
-from canloop.runlog import COLUMNS, read_signals
+from core.runlog import COLUMNS, read_signals
 
 
 def test_sim_writes_a_complete_run_folder(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

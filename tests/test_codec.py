@@ -28,7 +28,7 @@ from can_bridge.codec import (
     SampleKind,
     sample_counter,
 )
-from controllers.types import Command, ReferenceSample, VehiclePose
+from core.types import Command, ReferenceSample, VehiclePose
 from dbc import DBC_PATH
 
 CODEC = Codec()  # stateless use only (encode, quantize, decode_stateless)

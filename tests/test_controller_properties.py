@@ -9,7 +9,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from controllers.error_model import TrackingError, real_frame_error_rates
 from controllers.lyapunov import LyapunovGains, lyapunov_law
 from controllers.registry import (
     INTERNAL_KEYS,
@@ -19,7 +18,8 @@ from controllers.registry import (
     default_options,
     make_controller,
 )
-from controllers.types import ReferenceSample, VehiclePose
+from core.error_model import TrackingError, real_frame_error_rates
+from core.types import ReferenceSample, VehiclePose
 
 positive_gain = st.floats(1e-3, 1e2)
 

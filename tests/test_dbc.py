@@ -20,7 +20,7 @@ from can_bridge.codec import (
     DiagnosticStatus,
     RunState,
 )
-from canloop.errors import CanloopError
+from core.errors import CanloopError
 from dbc import DBC_PATH, e2e_data_id, load_database, markdown_message_table
 
 DOCS_CAN = Path(__file__).resolve().parents[1] / "docs" / "can.md"

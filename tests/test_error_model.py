@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from controllers.error_model import (
+from core.error_model import (
     TrackingError,
     real_frame_error_rates,
     real_frame_errors,
@@ -18,7 +18,7 @@ from controllers.error_model import (
     reference_to_real_frame,
     wrap_angle,
 )
-from controllers.types import ReferenceSample, VehiclePose
+from core.types import ReferenceSample, VehiclePose
 
 # Central differences with h = 1e-5 s: truncation ~h^2/6 |f'''| ~ 1e-10 and rounding
 # ~eps |f| / h ~ 1e-10 for |f| ~ 10 m, so 1e-7 is a safe bound that still catches any wrong term

@@ -7,7 +7,7 @@ import signal
 
 import pytest
 
-from canloop.interrupts import check_interrupt, deferred_interrupts, interrupt_requested
+from core.interrupts import check_interrupt, deferred_interrupts, interrupt_requested
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])

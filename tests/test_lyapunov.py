@@ -14,13 +14,6 @@ from closed_loop_helpers import (
     straight_line,
 )
 
-from controllers.error_model import (
-    TrackingError,
-    real_frame_error_rates,
-    real_frame_errors,
-    reference_frame_error_rates,
-    reference_frame_errors,
-)
 from controllers.lyapunov import (
     LyapunovController,
     LyapunovGains,
@@ -28,8 +21,15 @@ from controllers.lyapunov import (
     lyapunov_law,
     sinc,
 )
-from controllers.status import ControllerStatus
-from controllers.types import ReferenceSample, VehiclePose
+from core.error_model import (
+    TrackingError,
+    real_frame_error_rates,
+    real_frame_errors,
+    reference_frame_error_rates,
+    reference_frame_errors,
+)
+from core.status import ControllerStatus
+from core.types import ReferenceSample, VehiclePose
 
 GAINS = LyapunovGains()
 WHEELBASE = 1.794

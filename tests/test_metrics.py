@@ -1,4 +1,4 @@
-"""Metrics of canloop.metrics on signals whose figures are known in closed form."""
+"""Metrics of core.metrics on signals whose figures are known in closed form."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from canloop.metrics import (
+from core.metrics import (
     ConvergenceBand,
     chattering_index,
     compute_metrics,

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from controllers.path import build_corner_path, corner_blend
-from controllers.planner import SpeedLimits, plan_path, plan_reference, plan_speed_profile
-from controllers.reference import ReferenceTrajectory
+from core.path import build_corner_path, corner_blend
+from core.planner import SpeedLimits, plan_path, plan_reference, plan_speed_profile
+from core.reference import ReferenceTrajectory
 
 TS = 0.1
 #: Float round-off allowance for quantities that hold exactly by construction.

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from canloop.reference_io import read_authors_file, read_reference_csv, write_reference_csv
-from controllers.planner import plan_reference
-from controllers.reference import ReferenceTrajectory, wrap_angle
+from core.planner import plan_reference
+from core.reference import ReferenceTrajectory, wrap_angle
+from core.reference_io import read_authors_file, read_reference_csv, write_reference_csv
 
 REPO = Path(__file__).resolve().parents[1]
 AUTHORS_FILE_CANDIDATES = (

@@ -1,4 +1,4 @@
-"""CAN log replay (can_bridge.replay, can_bridge.compare, `canloop replay`).
+"""CAN log replay (can_bridge.logs, canloop.replay.compare, `canloop replay`).
 
 Golden logs (tests/data/golden/, re-recorded by scripts/record-golden) must replay bit-exact
 against the current controllers; a one-line controller change must fail with a first-divergence
@@ -22,26 +22,21 @@ import cantools
 import numpy as np
 import pytest
 
-from can_bridge.bench import serve
 from can_bridge.bus import open_bus, private_virtual_channel
 from can_bridge.codec import Codec, ControlMode
-from can_bridge.compare import Outcome, compare_tables, default_tolerances
 from can_bridge.controller_node import ControllerNode
-from can_bridge.replay import (
-    plant_side,
-    read_log,
-    replay_offline,
-    replay_onto,
-    replayed_table,
-    sample_table,
-)
-from can_bridge.replay_report import ReplayResult
+from can_bridge.logs import read_log
+from can_bridge.sample_table import plant_side, replayed_table, sample_table
+from canloop.bench import serve
 from canloop.cli import main
-from canloop.metrics import chattering_index
+from canloop.replay.compare import Outcome, compare_tables, default_tolerances
+from canloop.replay.driver import replay_offline, replay_onto
+from canloop.replay.report import ReplayResult
 from canloop.sim import wheelbase_of
 from controllers import lyapunov
 from controllers.registry import make_controller
-from controllers.types import ReferenceSample, VehiclePose
+from core.metrics import chattering_index
+from core.types import ReferenceSample, VehiclePose
 from dbc import DBC_PATH
 
 GOLDEN = Path(__file__).resolve().parent / "data" / "golden"

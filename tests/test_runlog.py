@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from canloop.errors import CanloopError
-from canloop.runlog import COLUMNS, read_signals, write_signals
+from core.errors import CanloopError
+from core.runlog import COLUMNS, read_signals, write_signals
 
 
 def test_signals_round_trip_bit_exact(tmp_path: Path) -> None:
@@ -47,8 +47,8 @@ def test_every_column_is_documented() -> None:
 
 
 def test_log_row_fills_every_column_in_order() -> None:
-    from canloop.sim import log_row
-    from controllers.types import Command, ReferenceSample, VehiclePose
+    from core.loop import log_row
+    from core.types import Command, ReferenceSample, VehiclePose
 
     internals = {"xe": 20.0, "ye": 21.0, "theta_e": 22.0, "s1": 23.0, "s2": 24.0,
                  "omega_cmd": 25.0, "status": 26.0}  # fmt: skip

@@ -8,15 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from canloop.errors import CanloopError
-from canloop.reference_io import write_reference_csv
-from canloop.scenario import (
-    FileReference,
-    WaypointReference,
-    list_scenarios,
-    load_scenario,
-)
-from controllers.planner import plan_reference
+from canloop.scenarios import load_scenario
+from core.errors import CanloopError
+from core.planner import plan_reference
+from core.reference_io import write_reference_csv
+from core.scenario import FileReference, WaypointReference, list_scenarios
 
 REQUIRED = ("paper", "figure8", "lane_change", "city_block", "high_speed", "authors_city")
 

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from canloop.scenario import load_scenario
+from canloop.scenarios import load_scenario
 from canloop.sim import RunResult, run_closed_loop
 from fmu.plant import Plant
 

@@ -17,7 +17,6 @@ from closed_loop_helpers import (
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controllers.error_model import TrackingError, reference_frame_error_rates
 from controllers.sliding_mode import (
     SlidingModeController,
     SlidingModeGains,
@@ -26,8 +25,9 @@ from controllers.sliding_mode import (
     sliding_surfaces,
     switching_function,
 )
-from controllers.status import ControllerStatus
-from controllers.types import ReferenceSample, VehiclePose
+from core.error_model import TrackingError, reference_frame_error_rates
+from core.status import ControllerStatus
+from core.types import ReferenceSample, VehiclePose
 
 GAINS = SlidingModeGains()
 WHEELBASE = 1.794

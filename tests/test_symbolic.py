@@ -10,14 +10,14 @@ import random
 import pytest
 import sympy as sp
 
-from controllers.error_model import (
+from controllers.lyapunov import LyapunovGains, lyapunov_law
+from controllers.sliding_mode import SlidingModeGains, SlidingModeOptions, sliding_mode_law
+from core.error_model import (
     TrackingError,
     real_frame_error_rates,
     reference_frame_error_rates,
 )
-from controllers.lyapunov import LyapunovGains, lyapunov_law
-from controllers.sliding_mode import SlidingModeGains, SlidingModeOptions, sliding_mode_law
-from controllers.types import ReferenceSample
+from core.types import ReferenceSample
 
 t = sp.symbols("t", real=True)
 xr, yr, thr, xd, yd, thd, vr, vd = (

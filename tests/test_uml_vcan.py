@@ -121,7 +121,7 @@ def test_run_in_uml_rejects_bad_arguments(kwargs: dict[str, object], message: st
 
 
 def test_missing_kernel_gives_reason_and_unavailable_error(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(uml, "find_kernel", lambda: None)
+    monkeypatch.setattr(uml.kernel, "find_kernel", lambda: None)
     reason = uml.uml_available()
     assert reason is not None and "linux.uml" in reason and "apt-get install" in reason
     with pytest.raises(uml.UmlUnavailable, match="not found"):
@@ -130,7 +130,7 @@ def test_missing_kernel_gives_reason_and_unavailable_error(monkeypatch: pytest.M
 
 def test_cli_reports_errors_in_one_line(monkeypatch: pytest.MonkeyPatch,
                                         capsys: pytest.CaptureFixture[str]) -> None:
-    monkeypatch.setattr(uml, "find_kernel", lambda: None)
+    monkeypatch.setattr(uml.kernel, "find_kernel", lambda: None)
     assert uml.main(["--", "true"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("uml-vcan: error:")
@@ -271,7 +271,7 @@ def test_timeout_kills_every_guest_process(monkeypatch: pytest.MonkeyPatch, tmp_
             started.append(process.pid)
         return process
 
-    monkeypatch.setattr(uml.subprocess, "Popen", recording_popen)
+    monkeypatch.setattr(uml.boot.subprocess, "Popen", recording_popen)
     with pytest.raises(uml.UmlTimeoutError, match="timeout"):
         uml.run_in_uml(["sleep", "3600"], cwd=tmp_path, timeout=SHORT_TIMEOUT)
     assert len(started) == 1

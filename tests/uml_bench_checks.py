@@ -78,9 +78,9 @@ def raw_receivers() -> int:
 
 def baselines(law: str, folder: Path) -> None:
     """The in-process references of one law in this guest: virtual-bus bench and sim."""
-    from can_bridge.bench import BenchOptions, run_bench
+    from canloop.bench import BenchOptions, run_bench
     from canloop.report import write_run
-    from canloop.scenario import load_scenario
+    from canloop.scenarios import load_scenario
     from canloop.sim import run_closed_loop
 
     scenario = load_scenario(SCENARIO)
@@ -194,7 +194,7 @@ def check_controller_watchdog() -> dict[str, object]:
     """Feed a controller process FED_SAMPLES samples, then go silent: it must command safe
     stops (speed 0, steering held), then end on SIGTERM with its report."""
     from can_bridge.codec import Codec, CommandSample, ControlMode, Decoded, RunState
-    from controllers.types import ReferenceSample, VehiclePose
+    from core.types import ReferenceSample, VehiclePose
 
     feeder, listener = Codec(), Codec()
     commands: list[dict[str, float]] = []

@@ -1,4 +1,4 @@
-"""The one rule for tests that need the User-Mode Linux vcan0 (can_bridge/uml.py): skip with
+"""The one rule for tests that need the User-Mode Linux vcan0 (can_bridge/uml/): skip with
 the reason when UML is unusable, but FAIL when CANLOOP_REQUIRE_UML=1 (CI sets it), so a CI
 run can never pass with those tests silently skipped."""
 

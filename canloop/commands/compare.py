@@ -7,8 +7,8 @@ import sys
 from pathlib import Path
 
 from canloop.commands.sim import add_run_arguments, overrides
-from canloop.errors import CanloopError
-from canloop.interrupts import deferred_interrupts
+from core.errors import CanloopError
+from core.interrupts import deferred_interrupts
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
@@ -23,10 +23,10 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from canloop.metrics import metrics_markdown, metrics_text
     from canloop.report import default_run_dir, write_run
-    from canloop.scenario import load_scenario
+    from canloop.scenarios import load_scenario
     from canloop.sim import RunAbortedError, run_closed_loop
+    from core.metrics import metrics_markdown, metrics_text
 
     gains, options, plant = overrides(args)
     laws = [law.strip() for law in args.laws.split(",") if law.strip()]

@@ -12,9 +12,9 @@ import argparse
 import json
 import time
 
-from canloop.errors import CanloopError
-from canloop.interrupts import deferred_interrupts
 from canloop.options import numeric, parse_assignments
+from core.errors import CanloopError
+from core.interrupts import deferred_interrupts
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
@@ -33,9 +33,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from can_bridge.bench import serve
     from can_bridge.bus import open_bus, resolve_bus_config
     from can_bridge.controller_node import ControllerNode
+    from canloop.bench import serve
     from controllers.registry import make_controller
 
     if args.ts <= 0:

@@ -6,7 +6,7 @@ import argparse
 import shutil
 from pathlib import Path
 
-from canloop.errors import CanloopError
+from core.errors import CanloopError
 
 _VERSION_CHOICES = ("2", "3", "all")
 

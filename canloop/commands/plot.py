@@ -17,7 +17,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 def _main(args: argparse.Namespace) -> int:
     from canloop.plots import plot_runs
-    from canloop.runlog import read_signals
+    from core.runlog import read_signals
 
     columns = read_signals(args.run)
     info_path = args.run / "run.json"

@@ -18,9 +18,9 @@ import json
 import math
 from pathlib import Path
 
-from canloop.errors import CanloopError
-from canloop.interrupts import terminate_as_interrupt
 from canloop.options import numeric, parse_assignments
+from core.errors import CanloopError
+from core.interrupts import terminate_as_interrupt
 
 RUN_JSON = "run.json"
 
@@ -131,15 +131,11 @@ def _bus_spec(text: str) -> tuple[str, str]:
 def _main(args: argparse.Namespace) -> int:
     from can_bridge.bus import open_bus, resolve_bus_config
     from can_bridge.codec import Codec
-    from can_bridge.compare import compare_tables, resolve_tolerances
-    from can_bridge.replay import (
-        read_log,
-        replay_offline,
-        replay_onto,
-        replayed_table,
-        sample_table,
-    )
-    from can_bridge.replay_report import (
+    from can_bridge.logs import read_log
+    from can_bridge.sample_table import replayed_table, sample_table
+    from canloop.replay.compare import compare_tables, resolve_tolerances
+    from canloop.replay.driver import replay_offline, replay_onto
+    from canloop.replay.report import (
         DEFAULT_ALLOWED,
         ReplayResult,
         summary_lines,

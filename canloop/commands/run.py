@@ -13,8 +13,8 @@ import sys
 from pathlib import Path
 
 from canloop.commands.sim import add_run_arguments, overrides
-from canloop.errors import CanloopError
-from canloop.interrupts import deferred_interrupts
+from core.errors import CanloopError
+from core.interrupts import deferred_interrupts
 
 
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,12 +39,12 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 def run_bench_command(args: argparse.Namespace) -> int:
     """Shared by ``run`` and ``plant`` (which waits for an external controller)."""
-    from can_bridge.bench import BenchOptions, BenchResult, run_bench
-    from canloop.metrics import metrics_text
+    from canloop.bench import BenchOptions, BenchResult, run_bench
     from canloop.report import default_run_dir, write_run
-    from canloop.runlog import write_json
-    from canloop.scenario import load_scenario
+    from canloop.scenarios import load_scenario
     from canloop.sim import RunAbortedError
+    from core.metrics import metrics_text
+    from core.runlog import write_json
 
     gains, options, plant = overrides(args)
     if args.rate is not None and args.rate <= 0:

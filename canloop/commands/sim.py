@@ -6,10 +6,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from canloop.errors import CanloopError
-from canloop.interrupts import deferred_interrupts
-from canloop.metrics import metrics_text
 from canloop.options import numeric, parse_assignments
+from core.errors import CanloopError
+from core.interrupts import deferred_interrupts
+from core.metrics import metrics_text
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,7 +57,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 def _main(args: argparse.Namespace) -> int:
     from canloop.report import default_run_dir, write_run
-    from canloop.scenario import load_scenario
+    from canloop.scenarios import load_scenario
     from canloop.sim import RunAbortedError, run_closed_loop
 
     gains, options, plant = overrides(args)

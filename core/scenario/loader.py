@@ -1,8 +1,10 @@
-"""Scenario files (``scenarios/*.toml``): the reference, limits, plant parameters, noise and
-seed, initial offset and controller overrides of one run. Schema: docs/scenarios.md.
+"""Scenario files (``scenarios/*.toml``) -> :class:`core.scenario.model.Scenario`.
 
-Every error in a file is reported as a :class:`canloop.errors.CanloopError` with one line
-naming the file and the field, e.g. ``paper.toml: limits.max_speed: must be > 0, got -3``.
+Every error in a file is reported as a :class:`core.errors.CanloopError` with one line naming
+the file and the field, e.g. ``paper.toml: limits.max_speed: must be > 0, got -3``. What the
+names of plant parameters, laws, gains and options may be comes from :class:`ScenarioRules`,
+given by the caller (the application builds them from the FMU's variable table and the law
+registry, ``canloop.scenarios``), so this layer knows neither the FMU nor the controllers.
 """
 
 from __future__ import annotations
@@ -10,33 +12,52 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Protocol
 
-from canloop.errors import CanloopError
-from canloop.reference_io import read_authors_file, read_reference_csv
-from controllers.planner import (
-    DEFAULT_CORNER_RADIUS,
-    DEFAULT_TRANSITION_LENGTH,
-    DEFAULT_TS,
-    SpeedLimits,
-    plan_reference,
+from core.errors import CanloopError
+from core.planner import DEFAULT_CORNER_RADIUS, DEFAULT_TRANSITION_LENGTH, DEFAULT_TS, SpeedLimits
+from core.scenario.model import (
+    FileReference,
+    InitialOffset,
+    Scenario,
+    WaypointReference,
+    shared_data_dirs,
 )
-from controllers.reference import ReferenceTrajectory, wrap_angle
-from controllers.registry import default_gains, default_options
-from controllers.types import VehiclePose
-from fmu.variables import BY_NAME, PARAMETERS
 from scenarios import SCENARIO_DIR
 
-#: Control laws that take gain and option overrides.
-LAWS: tuple[str, ...] = ("lyapunov", "smc")
 #: Formats of reference files.
 REFERENCE_FORMATS: tuple[str, ...] = ("csv", "authors")
 #: Plant parameters a scenario may not set: the loop derives them from initial_offset.
 DERIVED_PLANT_PARAMETERS: tuple[str, ...] = ("x0", "y0", "yaw0", "speed0")
-#: Environment variable naming an extra directory searched for reference files.
-DATA_DIR_VARIABLE = "CANLOOP_DATA_DIR"
+
+
+class ParameterSpec(Protocol):
+    """What the loader checks of one plant parameter (``fmu.variables.Variable`` is one)."""
+
+    kind: str  # "Real", "Integer" or "Boolean"
+    unit: str
+    min: float | None
+    max: float | None
+
+
+@dataclass(frozen=True)
+class LawSpec:
+    """The gains a law takes and its options with their defaults (which fix their types)."""
+
+    gains: tuple[str, ...]
+    options: Mapping[str, object]
+
+
+@dataclass(frozen=True)
+class ScenarioRules:
+    """The names a scenario file may use: plant parameters and laws (with gains/options)."""
+
+    plant_parameters: Mapping[str, ParameterSpec]
+    laws: Mapping[str, LawSpec]
+
 
 _TOP_KEYS = ("name", "description", "ts", "duration", "reference", "limits", "plant",
              "initial_offset", "gains", "controller_options")
@@ -47,161 +68,14 @@ _LIMIT_KEYS = ("max_speed", "max_accel", "max_decel", "max_lateral_accel")
 _OFFSET_KEYS = ("longitudinal", "lateral", "heading", "speed")
 
 
-@dataclass(frozen=True)
-class WaypointReference:
-    """A reference planned from waypoints (see :func:`controllers.planner.plan_reference`)."""
-
-    waypoints: tuple[tuple[float, float], ...]
-    closed: bool = False
-    laps: int = 1
-    corner_radius: float | tuple[float, ...] = DEFAULT_CORNER_RADIUS
-    transition_length: float | tuple[float, ...] = DEFAULT_TRANSITION_LENGTH
-    start_speed: float = 0.0
-    end_speed: float = 0.0
-    segment_max_speed: tuple[float, ...] | None = None
-
-
-@dataclass(frozen=True)
-class FileReference:
-    """A reference read from a file: ``file`` as written in the scenario, looked up in
-    ``search_dirs`` (the scenario's directory, then the shared data directories)."""
-
-    file: str
-    format: Literal["csv", "authors"] = "csv"
-    start_column: int = 1
-    search_dirs: tuple[Path, ...] = ()
-
-    def resolve(self) -> Path:
-        """The file's path; CanloopError when it is in none of the search directories."""
-        candidate = Path(self.file)
-        if candidate.is_absolute():
-            if candidate.is_file():
-                return candidate
-            raise CanloopError(f"reference file {self.file} not found")
-        for directory in self.search_dirs:
-            if (directory / candidate).is_file():
-                return directory / candidate
-        looked = ", ".join(str(d) for d in self.search_dirs) or "nowhere"
-        raise CanloopError(f"reference file {self.file!r} not found (looked in {looked})")
-
-    def available(self) -> bool:
-        try:
-            self.resolve()
-        except CanloopError:
-            return False
-        return True
-
-
-@dataclass(frozen=True)
-class InitialOffset:
-    """Initial pose of the real car relative to the first reference sample, in its frame:
-    longitudinal (along the reference heading) and lateral (to its left) [m], heading
-    [rad; degrees in the TOML], speed [m/s, added to the reference speed]."""
-
-    longitudinal: float = 0.0
-    lateral: float = 0.0
-    heading: float = 0.0
-    speed: float = 0.0
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """One scenario file, validated. ``plant`` maps FMU parameter names to values."""
-
-    name: str
-    description: str
-    ts: float
-    duration: float | None
-    reference: WaypointReference | FileReference
-    limits: SpeedLimits
-    plant: dict[str, float | int | bool]
-    initial_offset: InitialOffset
-    gains: dict[str, dict[str, float]]
-    controller_options: dict[str, dict[str, object]]
-    source: Path | None = None
-    source_text: str | None = None
-    _cache: dict[str, ReferenceTrajectory] = field(
-        default_factory=dict, repr=False, compare=False
-    )
-
-    def build_reference(self) -> ReferenceTrajectory:
-        """The reference trajectory at ``ts`` (planned or read; computed once)."""
-        if "reference" not in self._cache:
-            self._cache["reference"] = self._build_reference()
-        return self._cache["reference"]
-
-    def _build_reference(self) -> ReferenceTrajectory:
-        where = f"{self.source or self.name}: reference"
-        spec = self.reference
-        try:
-            if isinstance(spec, WaypointReference):
-                trajectory = plan_reference(
-                    spec.waypoints, self.limits, self.ts, spec.closed, spec.start_speed,
-                    spec.end_speed, laps=spec.laps, corner_radius=spec.corner_radius,
-                    transition_length=spec.transition_length,
-                    segment_max_speed=spec.segment_max_speed,
-                )
-            else:
-                path = spec.resolve()
-                if spec.format == "authors":
-                    trajectory = read_authors_file(
-                        path, spec.start_column, self.ts
-                    )
-                else:
-                    trajectory = read_reference_csv(path, self.ts)
-        except CanloopError as error:
-            raise CanloopError(f"{where}: {error}") from None
-        except ValueError as error:
-            raise CanloopError(f"{where}: {error}") from None
-        if self.duration is not None and self.duration > trajectory.duration + self.ts:
-            raise CanloopError(
-                f"{self.source or self.name}: duration: {self.duration:g} s is longer than the "
-                f"reference ({trajectory.duration:g} s)"
-            )
-        return trajectory
-
-    def initial_pose(self) -> VehiclePose:
-        """First reference sample moved by ``initial_offset`` (at rest yaw rate and steering)."""
-        first = self.build_reference().sample(0)
-        offset = self.initial_offset
-        cos_yaw, sin_yaw = math.cos(first.yaw), math.sin(first.yaw)
-        speed = first.speed + offset.speed
-        if speed < 0.0:
-            raise CanloopError(
-                f"{self.source or self.name}: initial_offset.speed: the initial speed would be "
-                f"{speed:g} m/s (< 0)"
-            )
-        return VehiclePose(
-            x=first.x + offset.longitudinal * cos_yaw - offset.lateral * sin_yaw,
-            y=first.y + offset.longitudinal * sin_yaw + offset.lateral * cos_yaw,
-            yaw=wrap_angle(first.yaw + offset.heading),
-            speed=speed,
-        )
-
-
 def list_scenarios() -> list[str]:
     """Names of the bundled scenarios (``scenarios/<name>.toml``)."""
     return sorted(path.stem for path in SCENARIO_DIR.glob("*.toml"))
 
 
-def shared_data_dirs() -> tuple[Path, ...]:
-    """Directories searched for reference files after the scenario's own directory:
-    ``$CANLOOP_DATA_DIR``, then ``../shared/data`` beside the repository and the cwd."""
-    candidates = []
-    if os.environ.get(DATA_DIR_VARIABLE):
-        candidates.append(Path(os.environ[DATA_DIR_VARIABLE]))
-    repository = Path(__file__).resolve().parents[1]
-    candidates.append(repository.parent / "shared" / "data")
-    candidates.append(Path.cwd().resolve().parent / "shared" / "data")
-    unique: list[Path] = []
-    for candidate in candidates:
-        if candidate not in unique:
-            unique.append(candidate)
-    return tuple(unique)
-
-
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """A bundled scenario by name (see :func:`list_scenarios`) or a TOML file by path."""
+def load_scenario(name_or_path: str | Path, rules: ScenarioRules) -> Scenario:
+    """A bundled scenario by name (see :func:`list_scenarios`) or a TOML file by path,
+    checked against ``rules``."""
     path = _scenario_path(name_or_path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -211,7 +85,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise CanloopError(f"{path}: invalid TOML: {error}") from None
-    return _Parser(path).scenario(document, text)
+    return _Parser(path, rules).scenario(document, text)
 
 
 def _scenario_path(name_or_path: str | Path) -> Path:
@@ -232,8 +106,9 @@ def _scenario_path(name_or_path: str | Path) -> Path:
 class _Parser:
     """Checks one parsed TOML document field by field; errors name ``file: field``."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, rules: ScenarioRules) -> None:
         self.path = path
+        self.rules = rules
 
     def fail(self, key: str, problem: str) -> CanloopError:
         return CanloopError(f"{self.path}: {key}: {problem}")
@@ -400,9 +275,9 @@ class _Parser:
             key = f"plant.{name}"
             if name in DERIVED_PLANT_PARAMETERS:
                 raise self.fail(key, "set by [initial_offset] and the reference, not here")
-            if name not in PARAMETERS:
-                raise self.fail(key, "unknown plant parameter (see fmu/variables.py PARAMETERS)")
-            variable = BY_NAME[name]
+            variable = self.rules.plant_parameters.get(name)
+            if variable is None:
+                raise self.fail(key, "unknown plant parameter (see `canloop fmu info`)")
             if variable.kind == "Boolean":
                 parameters[name] = self.boolean(item, key)
                 continue
@@ -429,19 +304,19 @@ class _Parser:
         return InitialOffset(**values)
 
     def gains(self, value: object) -> dict[str, dict[str, float]]:
-        table = self.table(value, "gains", LAWS)
+        table = self.table(value, "gains", tuple(self.rules.laws))
         result: dict[str, dict[str, float]] = {}
         for law, gains in table.items():
-            entries = self.table(gains, f"gains.{law}", tuple(default_gains(law)))
+            entries = self.table(gains, f"gains.{law}", self.rules.laws[law].gains)
             result[law] = {name: self.number(item, f"gains.{law}.{name}")
                            for name, item in entries.items()}
         return result
 
     def controller_options(self, value: object) -> dict[str, dict[str, object]]:
-        table = self.table(value, "controller_options", LAWS)
+        table = self.table(value, "controller_options", tuple(self.rules.laws))
         result: dict[str, dict[str, object]] = {}
         for law, options in table.items():
-            defaults = default_options(law)
+            defaults = self.rules.laws[law].options
             entries = self.table(options, f"controller_options.{law}", tuple(defaults))
             checked: dict[str, object] = {}
             for name, item in entries.items():

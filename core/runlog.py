@@ -6,7 +6,7 @@ Layout of a run folder (see docs/run_format.md):
                     17 significant digits so that a reload is bit-exact;
 - ``columns.json``  name, unit and description of every column;
 - ``run.json``      scenario, law, gains, options, seeds, versions, completion status;
-- ``metrics.json`` / ``metrics.md``  the figures of :mod:`canloop.metrics`;
+- ``metrics.json`` / ``metrics.md``  the figures of :mod:`core.metrics`;
 - ``plots/``        the PNGs of :mod:`canloop.plots`.
 """
 
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from canloop.errors import CanloopError
+from core.errors import CanloopError
 
 #: Every column of ``signals.csv``: name -> (unit, description). Order is the file's order.
 COLUMNS: dict[str, tuple[str, str]] = {

@@ -2,10 +2,10 @@
 speed profile -> sub-waypoints at Ts.
 
 1. Waypoints (GPS-like points) define segments; corners are blended by clothoid - arc -
-   clothoid curves, so the curvature kappa(s) is continuous (:mod:`controllers.path`).
+   clothoid curves, so the curvature kappa(s) is continuous (:mod:`core.path`).
 2. A speed profile v(s) respects the speed limit (global and per segment), the acceleration
    and deceleration limits and the lateral-acceleration limit v^2 |kappa| <= a_lat
-   (:mod:`controllers.speed_profile`).
+   (:mod:`core.speed_profile`).
 3. The virtual car d moves along the path with that profile; each Ts it yields a sub-waypoint
    carrying the state of the paper's eq. 2 (standard axes) and its derivatives:
 
@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.path import CornerPath, build_corner_path
-from controllers.reference import ReferenceTrajectory
-from controllers.speed_profile import SpeedProfile, compute_speed_profile, speed_caps
+from core.path import CornerPath, build_corner_path
+from core.reference import ReferenceTrajectory
+from core.speed_profile import SpeedProfile, compute_speed_profile, speed_caps
 
 #: Sample time of the sub-waypoints [s] (the paper's Ts).
 DEFAULT_TS = 0.1

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controllers.types import ReferenceSample, VehiclePose
+from core.types import ReferenceSample, VehiclePose
 
 TWO_PI = 2.0 * math.pi
 

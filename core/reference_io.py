@@ -1,6 +1,6 @@
-"""Reference trajectories from and to files (the file edge of controllers.reference).
+"""Reference trajectories from and to files (the file edge of core.reference).
 
-Parsing and validation live in :class:`controllers.reference.ReferenceTrajectory`
+Parsing and validation live in :class:`core.reference.ReferenceTrajectory`
 (``parse_csv``, ``parse_authors``, ``csv_text``); this module only reads and writes files.
 Every problem is a one-line ValueError naming the file (and line/column where it applies).
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from controllers.reference import ReferenceTrajectory
+from core.reference import ReferenceTrajectory
 
 
 def _read_text(path: Path) -> str:
@@ -22,7 +22,7 @@ def _read_text(path: Path) -> str:
 
 
 def read_reference_csv(path: str | Path, ts: float | None = None) -> ReferenceTrajectory:
-    """A CSV of sampled references (format: controllers/reference.py, docs/planner.md)."""
+    """A CSV of sampled references (format: core/reference.py, docs/planner.md)."""
     path = Path(path)
     return ReferenceTrajectory.parse_csv(_read_text(path), str(path), ts)
 

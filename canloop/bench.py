@@ -34,11 +34,6 @@ from can_bridge.codec import RunState
 from can_bridge.controller_node import ControllerNode, ControllerNodeStats
 from can_bridge.gateway import GatewayStats, PlantGateway
 from can_bridge.recorder import BusRecorder
-from canloop.errors import CanloopError
-from canloop.interrupts import check_interrupt
-from canloop.metrics import compute_metrics
-from canloop.runlog import SignalLog
-from canloop.scenario import Scenario
 from canloop.sim import (
     PlantLike,
     RunResult,
@@ -51,6 +46,11 @@ from canloop.sim import (
     sample_count,
     wheelbase_of,
 )
+from core.errors import CanloopError
+from core.interrupts import check_interrupt
+from core.metrics import compute_metrics
+from core.runlog import SignalLog
+from core.scenario import Scenario
 
 Mode = Literal["lockstep", "realtime"]
 

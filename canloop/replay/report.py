@@ -21,7 +21,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from can_bridge.compare import (
+from can_bridge.logs import LogFrames
+from can_bridge.sample_table import SampleTable
+from canloop.replay.compare import (
     Comparison,
     MetricDelta,
     Outcome,
@@ -31,7 +33,6 @@ from can_bridge.compare import (
     command_series,
     max_abs_differences,
 )
-from can_bridge.replay import LogFrames, SampleTable
 
 DEFAULT_ALLOWED = frozenset({"unknown_id"})
 NO_SAMPLES = "no_comparable_samples"

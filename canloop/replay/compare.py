@@ -7,7 +7,7 @@ compared as a physical value, |recorded - replayed| <= tolerance (heading error 
 the default tolerance of a signal is its DBC resolution (one raw step; 0 for the integer
 signals ControlMode and ControllerStatus).
 
-What-if: ``command_metric_deltas`` gives the steering smoothness figures of canloop.metrics
+What-if: ``command_metric_deltas`` gives the steering smoothness figures of core.metrics
 (RMS rate, total variation, chattering index) of the recorded and replayed command series and
 their difference, plus the largest |Delta| of steering and speed. Open loop: the inputs are
 the recorded ones, the plant would have answered another controller differently.
@@ -25,8 +25,8 @@ import can
 import numpy as np
 
 from can_bridge.codec import COUNTER_SUFFIX, CRC_SUFFIX, Codec, SampleKind
-from can_bridge.replay import ANSWER_KINDS, SampleRecord, SampleTable
-from canloop.metrics import chattering_index
+from can_bridge.sample_table import ANSWER_KINDS, SampleRecord, SampleTable
+from core.metrics import chattering_index
 
 TOLERANCE_SLACK = 1e-9
 """Relative slack on a tolerance: one raw step of 1e-4 decodes to 1.0000000000000286e-4."""
@@ -280,7 +280,7 @@ class MetricDelta:
 
 
 def _smoothness(steering: np.ndarray, ts: float) -> dict[str, float]:
-    """The steering figures of canloop.metrics.compute_metrics, on a command series."""
+    """The steering figures of core.metrics.compute_metrics, on a command series."""
     rate = np.diff(steering) / ts
     return {
         "rms_steering_rate": float(np.sqrt(np.mean(rate**2))) if rate.size else math.nan,

@@ -1,6 +1,6 @@
 """Tracking and smoothness figures of a run (the numbers the paper's Section IV discusses).
 
-All figures are computed from the logged columns (see :mod:`canloop.runlog`), on the TRUE
+All figures are computed from the logged columns (see :mod:`core.runlog`), on the TRUE
 pose, so sensor noise does not flatter or penalise a controller.
 
 - max / RMS of the longitudinal, lateral and heading errors (reference frame, eq. 3 with

@@ -8,7 +8,7 @@ wraps it to [-pi, pi).
 
 Two import formats:
 
-- CSV (:meth:`ReferenceTrajectory.parse_csv`; files: :mod:`canloop.reference_io`): a header
+- CSV (:meth:`ReferenceTrajectory.parse_csv`; files: :mod:`core.reference_io`): a header
   naming the columns ``t, x, y, yaw, speed, yaw_rate, accel, yaw_accel`` (any order, SI
   units, ``#`` comment lines allowed).
   ``t`` may be left out when ``ts`` is given (else ts = the median step of ``t`` to 12
@@ -29,7 +29,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from controllers.types import ReferenceSample
+from core.types import ReferenceSample
 
 #: Columns of the CSV format, in the order :meth:`ReferenceTrajectory.csv_text` writes them.
 CSV_COLUMNS: tuple[str, ...] = ("t", "x", "y", "yaw", "speed", "yaw_rate", "accel", "yaw_accel")
@@ -144,7 +144,7 @@ class ReferenceTrajectory:
 
         ``ts`` is required when the text has no ``t`` column; when both are present they must
         agree. Yaw is unwrapped. ValueError (one line: source, line, column) on bad input.
-        Reading files is the caller's job (canloop.reference_io): this module does no I/O.
+        Reading files is the caller's job (core.reference_io): this module does no I/O.
         """
         path = source
         lines = text.splitlines()

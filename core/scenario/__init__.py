@@ -1,0 +1,37 @@
+"""Scenarios: the model of one run's setting (``model``) and its TOML loader (``loader``)."""
+
+from __future__ import annotations
+
+from core.scenario.loader import (
+    DERIVED_PLANT_PARAMETERS,
+    REFERENCE_FORMATS,
+    LawSpec,
+    ParameterSpec,
+    ScenarioRules,
+    list_scenarios,
+    load_scenario,
+)
+from core.scenario.model import (
+    DATA_DIR_VARIABLE,
+    FileReference,
+    InitialOffset,
+    Scenario,
+    WaypointReference,
+    shared_data_dirs,
+)
+
+__all__ = [
+    "DATA_DIR_VARIABLE",
+    "DERIVED_PLANT_PARAMETERS",
+    "REFERENCE_FORMATS",
+    "FileReference",
+    "InitialOffset",
+    "LawSpec",
+    "ParameterSpec",
+    "Scenario",
+    "ScenarioRules",
+    "WaypointReference",
+    "list_scenarios",
+    "load_scenario",
+    "shared_data_dirs",
+]

@@ -1,0 +1,176 @@
+"""The scenario model: the reference (planned from waypoints or read from a file), limits,
+plant parameters, noise and seed, initial offset and controller overrides of one run.
+
+The loader (``core.scenario.loader``) builds it from a TOML file; docs/scenarios.md has the
+schema.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from core.errors import CanloopError
+from core.planner import (
+    DEFAULT_CORNER_RADIUS,
+    DEFAULT_TRANSITION_LENGTH,
+    SpeedLimits,
+    plan_reference,
+)
+from core.reference import ReferenceTrajectory, wrap_angle
+from core.reference_io import read_authors_file, read_reference_csv
+from core.types import VehiclePose
+
+#: Environment variable naming an extra directory searched for reference files.
+DATA_DIR_VARIABLE = "CANLOOP_DATA_DIR"
+
+
+@dataclass(frozen=True)
+class WaypointReference:
+    """A reference planned from waypoints (see :func:`core.planner.plan_reference`)."""
+
+    waypoints: tuple[tuple[float, float], ...]
+    closed: bool = False
+    laps: int = 1
+    corner_radius: float | tuple[float, ...] = DEFAULT_CORNER_RADIUS
+    transition_length: float | tuple[float, ...] = DEFAULT_TRANSITION_LENGTH
+    start_speed: float = 0.0
+    end_speed: float = 0.0
+    segment_max_speed: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class FileReference:
+    """A reference read from a file: ``file`` as written in the scenario, looked up in
+    ``search_dirs`` (the scenario's directory, then the shared data directories)."""
+
+    file: str
+    format: Literal["csv", "authors"] = "csv"
+    start_column: int = 1
+    search_dirs: tuple[Path, ...] = ()
+
+    def resolve(self) -> Path:
+        """The file's path; CanloopError when it is in none of the search directories."""
+        candidate = Path(self.file)
+        if candidate.is_absolute():
+            if candidate.is_file():
+                return candidate
+            raise CanloopError(f"reference file {self.file} not found")
+        for directory in self.search_dirs:
+            if (directory / candidate).is_file():
+                return directory / candidate
+        looked = ", ".join(str(d) for d in self.search_dirs) or "nowhere"
+        raise CanloopError(f"reference file {self.file!r} not found (looked in {looked})")
+
+    def available(self) -> bool:
+        try:
+            self.resolve()
+        except CanloopError:
+            return False
+        return True
+
+
+@dataclass(frozen=True)
+class InitialOffset:
+    """Initial pose of the real car relative to the first reference sample, in its frame:
+    longitudinal (along the reference heading) and lateral (to its left) [m], heading
+    [rad; degrees in the TOML], speed [m/s, added to the reference speed]."""
+
+    longitudinal: float = 0.0
+    lateral: float = 0.0
+    heading: float = 0.0
+    speed: float = 0.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario file, validated. ``plant`` maps FMU parameter names to values."""
+
+    name: str
+    description: str
+    ts: float
+    duration: float | None
+    reference: WaypointReference | FileReference
+    limits: SpeedLimits
+    plant: dict[str, float | int | bool]
+    initial_offset: InitialOffset
+    gains: dict[str, dict[str, float]]
+    controller_options: dict[str, dict[str, object]]
+    source: Path | None = None
+    source_text: str | None = None
+    _cache: dict[str, ReferenceTrajectory] = field(
+        default_factory=dict, repr=False, compare=False
+    )
+
+    def build_reference(self) -> ReferenceTrajectory:
+        """The reference trajectory at ``ts`` (planned or read; computed once)."""
+        if "reference" not in self._cache:
+            self._cache["reference"] = self._build_reference()
+        return self._cache["reference"]
+
+    def _build_reference(self) -> ReferenceTrajectory:
+        where = f"{self.source or self.name}: reference"
+        spec = self.reference
+        try:
+            if isinstance(spec, WaypointReference):
+                trajectory = plan_reference(
+                    spec.waypoints, self.limits, self.ts, spec.closed, spec.start_speed,
+                    spec.end_speed, laps=spec.laps, corner_radius=spec.corner_radius,
+                    transition_length=spec.transition_length,
+                    segment_max_speed=spec.segment_max_speed,
+                )
+            else:
+                path = spec.resolve()
+                if spec.format == "authors":
+                    trajectory = read_authors_file(
+                        path, spec.start_column, self.ts
+                    )
+                else:
+                    trajectory = read_reference_csv(path, self.ts)
+        except CanloopError as error:
+            raise CanloopError(f"{where}: {error}") from None
+        except ValueError as error:
+            raise CanloopError(f"{where}: {error}") from None
+        if self.duration is not None and self.duration > trajectory.duration + self.ts:
+            raise CanloopError(
+                f"{self.source or self.name}: duration: {self.duration:g} s is longer than the "
+                f"reference ({trajectory.duration:g} s)"
+            )
+        return trajectory
+
+    def initial_pose(self) -> VehiclePose:
+        """First reference sample moved by ``initial_offset`` (at rest yaw rate and steering)."""
+        first = self.build_reference().sample(0)
+        offset = self.initial_offset
+        cos_yaw, sin_yaw = math.cos(first.yaw), math.sin(first.yaw)
+        speed = first.speed + offset.speed
+        if speed < 0.0:
+            raise CanloopError(
+                f"{self.source or self.name}: initial_offset.speed: the initial speed would be "
+                f"{speed:g} m/s (< 0)"
+            )
+        return VehiclePose(
+            x=first.x + offset.longitudinal * cos_yaw - offset.lateral * sin_yaw,
+            y=first.y + offset.longitudinal * sin_yaw + offset.lateral * cos_yaw,
+            yaw=wrap_angle(first.yaw + offset.heading),
+            speed=speed,
+        )
+
+
+def shared_data_dirs() -> tuple[Path, ...]:
+    """Directories searched for reference files after the scenario's own directory:
+    ``$CANLOOP_DATA_DIR``, then ``../shared/data`` beside the repository and the cwd."""
+    candidates = []
+    if os.environ.get(DATA_DIR_VARIABLE):
+        candidates.append(Path(os.environ[DATA_DIR_VARIABLE]))
+    repository = Path(__file__).resolve().parents[2]
+    candidates.append(repository.parent / "shared" / "data")
+    candidates.append(Path.cwd().resolve().parent / "shared" / "data")
+    unique: list[Path] = []
+    for candidate in candidates:
+        if candidate not in unique:
+            unique.append(candidate)
+    return tuple(unique)
