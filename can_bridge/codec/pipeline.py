@@ -2,7 +2,7 @@
 
 Every layout and scale factor comes from ``dbc/canloop.dbc`` through cantools' definitions,
 compiled per message at load time (``compiled.py``); this module maps the domain types of
-``controllers.types`` to DBC signals (``schema.SIGNAL_MAP``) and runs the checks. One sample k
+``core.types`` to DBC signals (``schema.SIGNAL_MAP``) and runs the checks. One sample k
 is several frames that all carry alive counter k mod 16; ``SampleAssembler`` hands out a sample
 only when all of its frames with one counter arrived.
 
@@ -52,7 +52,7 @@ from can_bridge.codec.schema import (
     sample_counter,
 )
 from can_bridge.codec.secoc import Authenticator, SecuredLayout, secured_layouts
-from controllers.types import Command, ReferenceSample, VehiclePose
+from core.types import Command, ReferenceSample, VehiclePose
 from dbc import e2e_data_id, load_database
 
 _TWO_PI = 2.0 * math.pi

@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import IntEnum, IntFlag, StrEnum
 
-from controllers.status import ControllerStatus
-from controllers.types import Command, ReferenceSample, VehiclePose
+from core.status import ControllerStatus
+from core.types import Command, ReferenceSample, VehiclePose
 
 CRC_SUFFIX = "_CRC"
 COUNTER_SUFFIX = "_Counter"
@@ -49,7 +49,7 @@ class RunState(IntEnum):
 
 class DiagnosticStatus(IntFlag):
     """Bits of ControllerSurfaces.ControllerStatus (the diagnostics' ``status``): the
-    controller's own bits (controllers/status.py, defined there once) plus the bench's."""
+    controller's own bits (core/status.py, defined there once) plus the bench's."""
 
     SPEED_GUARD = int(ControllerStatus.SPEED_GUARD)
     STEERING_SATURATED = int(ControllerStatus.STEERING_SATURATED)
