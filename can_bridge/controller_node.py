@@ -23,8 +23,8 @@ from can_bridge import e2e
 from can_bridge.codec import (
     Codec,
     ControlMode,
+    Decoded,
     DiagnosticStatus,
-    Rejection,
     RunState,
     Sample,
     SampleAssembler,
@@ -79,8 +79,8 @@ class ControllerNode(can.Listener):
 
     def on_message_received(self, msg: can.Message) -> None:
         decoded = self.codec.decode(msg)
-        if isinstance(decoded, Rejection):
-            return  # counted in self.codec.rejections
+        if not isinstance(decoded, Decoded):
+            return  # a Rejection (counted in codec.rejections) or Skipped (codec.skipped)
         if self.codec.kind_of(decoded.message_name) in (SampleKind.COMMAND, SampleKind.DIAGNOSTICS):
             return  # our own answers, seen by a bus that receives its own frames
         sample = self.assembler.add(decoded)

@@ -29,8 +29,8 @@ from can_bridge.codec import (
     Codec,
     CommandSample,
     ControlMode,
+    Decoded,
     DiagnosticStatus,
-    Rejection,
     RunState,
     SampleAssembler,
     SampleKind,
@@ -126,8 +126,8 @@ class PlantGateway(can.Listener):
 
     def on_message_received(self, msg: can.Message, arrival: float | None = None) -> None:
         decoded = self.codec.decode(msg)
-        if isinstance(decoded, Rejection):
-            return  # counted in self.codec.rejections
+        if not isinstance(decoded, Decoded):
+            return  # a Rejection (counted in codec.rejections) or Skipped (codec.skipped)
         kind = self.codec.kind_of(decoded.message_name)
         if kind not in (SampleKind.COMMAND, SampleKind.DIAGNOSTICS):
             return  # pose/reference/bench frames seen on a bus that echoes its own frames

@@ -20,6 +20,7 @@ from can_bridge.codec import (
     Codec,
     CommandSample,
     ControlMode,
+    Decoded,
     Rejection,
     RunState,
     SampleAssembler,
@@ -88,8 +89,14 @@ class _TableBuilder:
         self.finished = False
         self.has_bench = False
         self.sample_period: float | None = None
+        self.last_frame: dict[int, can.Message] = {}
+        """The last frame of each id that passed its checks (a secured frame is accepted only
+        when its authenticator PDU arrives: ``raw`` keeps the secured frame itself)."""
         self.raw: dict[str, can.Message] = {}
         """The last accepted frame of each message: the frames of a sample just completed."""
+        self.last_frame: dict[int, can.Message] = {}
+        """The last frame of each id that passed its checks (a secured frame is accepted when
+        its authenticator PDU arrives: ``raw`` keeps the secured frame itself)."""
 
     def note(self, reason: str, detail: str) -> None:
         self.defects[reason] += 1
@@ -102,7 +109,10 @@ class _TableBuilder:
         if isinstance(decoded, Rejection):
             self.note(decoded.reason.value, f"t = {decoded.timestamp:.3f} s: {decoded.detail}")
             return
-        self.raw[decoded.message_name] = msg
+        self.last_frame[msg.arbitration_id] = msg
+        if not isinstance(decoded, Decoded):
+            return  # a secured frame awaiting its authenticator PDU, or an unverified PDU
+        self.raw[decoded.message_name] = self.last_frame[decoded.frame_id]
         sample = self.assembler.add(decoded)
         if sample is None:
             return

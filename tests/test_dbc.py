@@ -15,6 +15,8 @@ from can_bridge import e2e
 from can_bridge.codec import (
     COUNTER_SUFFIX,
     CRC_SUFFIX,
+    FRESHNESS_SUFFIX,
+    MAC_SUFFIX,
     SIGNAL_MAP,
     ControlMode,
     DiagnosticStatus,
@@ -35,12 +37,24 @@ EXPECTED_LAYOUT = {
         ("RunState", 48, 4, False, 1, 0, 0, 3, ""),
         ("SamplePeriod", 52, 12, False, 0.001, 0, 0.001, 4.095, "s"),
     ]),
+    "BenchControlAuth": (0x081, 8, "PlantGateway", 2, [
+        ("BenchControlAuth_CRC", 0, 8, False, 1, 0, 0, 255, ""),
+        ("BenchControlAuth_Counter", 8, 4, False, 1, 0, 0, 15, ""),
+        ("BenchControlAuth_Freshness", 16, 16, False, 1, 0, 0, 65535, ""),
+        ("BenchControlAuth_MAC", 32, 32, False, 1, 0, 0, 4294967295, ""),
+    ]),
     "ControlCommand": (0x100, 8, "Controller", 16, [
         ("ControlCommand_CRC", 0, 8, False, 1, 0, 0, 255, ""),
         ("ControlCommand_Counter", 8, 4, False, 1, 0, 0, 15, ""),
         ("SteeringAngleCmd", 16, 16, True, 0.0001, 0, -1.5708, 1.5708, "rad"),
         ("SpeedCmd", 32, 16, True, 0.001, 0, -5, 30, "m/s"),
         ("ControlMode", 48, 4, False, 1, 0, 0, 2, ""),
+    ]),
+    "ControlCommandAuth": (0x101, 8, "Controller", 17, [
+        ("ControlCommandAuth_CRC", 0, 8, False, 1, 0, 0, 255, ""),
+        ("ControlCommandAuth_Counter", 8, 4, False, 1, 0, 0, 15, ""),
+        ("ControlCommandAuth_Freshness", 16, 16, False, 1, 0, 0, 65535, ""),
+        ("ControlCommandAuth_MAC", 32, 32, False, 1, 0, 0, 4294967295, ""),
     ]),
     "VehiclePose": (0x110, 8, "PlantGateway", 32, [
         ("VehiclePose_CRC", 0, 8, False, 1, 0, 0, 255, ""),
@@ -213,8 +227,8 @@ def test_signal_map_covers_every_data_signal(db) -> None:
     mapped = {pair for fields in SIGNAL_MAP.values() for pair in fields.values()}
     for message in db.messages:
         for signal in message.signals:
-            if signal.name.endswith((CRC_SUFFIX, COUNTER_SUFFIX)):
-                continue
+            if signal.name.endswith((CRC_SUFFIX, COUNTER_SUFFIX, FRESHNESS_SUFFIX, MAC_SUFFIX)):
+                continue  # E2E and SecOC signals are the codec's, not a sample's
             assert (message.name, signal.name) in mapped, signal.name
 
 
@@ -251,3 +265,23 @@ def test_markdown_table_lists_every_message_and_signal(db) -> None:
 
 def test_docs_embed_the_generated_table() -> None:
     assert markdown_message_table() in DOCS_CAN.read_text(encoding="utf-8")
+
+
+SECURED = {"BenchControl": ("BenchControlAuth", 128), "ControlCommand": ("ControlCommandAuth", 256)}
+
+
+def test_secured_messages_have_one_authenticator_pdu_each(db) -> None:
+    """SecOC (docs/can.md): the commands that steer the plant and the run state are secured;
+    the authenticator PDU follows its message's sender and receivers and has its own ids."""
+    from can_bridge.codec import Codec
+
+    layouts = Codec(db).secured
+    assert set(layouts) == set(SECURED)
+    for secured, (pdu_name, secoc_data_id) in SECURED.items():
+        layout = layouts[secured]
+        pdu, message = db.get_message_by_name(pdu_name), db.get_message_by_name(secured)
+        assert layout.pdu.name == pdu_name and layout.secoc_data_id == secoc_data_id
+        assert pdu.frame_id == message.frame_id + 1 and pdu.senders == message.senders
+        assert (layout.freshness_bits, layout.mac_bits) == (16, 32)
+        receivers = {node for signal in message.signals for node in signal.receivers}
+        assert {node for signal in pdu.signals for node in signal.receivers} == receivers
