@@ -109,13 +109,19 @@ def ids_by_sample(messages: Iterable[can.Message]) -> tuple[dict[int, list[int]]
     return by_sample, heartbeats
 
 
+def authenticator_pdus() -> set[str]:
+    """The SecOC authenticator PDUs: on the bus only with --auth on (off in these tests)."""
+    return {layout.pdu.name for layout in Codec().secured.values()}
+
+
 def all_frame_ids() -> list[int]:
-    return sorted(message.frame_id for message in load_database().messages)
+    pdus = authenticator_pdus()
+    return sorted(m.frame_id for m in load_database().messages if m.name not in pdus)
 
 
 def plant_frame_ids() -> list[int]:
     """The frames the plant sends each sample (heartbeat, pose, reference)."""
-    answers = {"ControlCommand", "ControllerErrors", "ControllerSurfaces"}
+    answers = {"ControlCommand", "ControllerErrors", "ControllerSurfaces", *authenticator_pdus()}
     return sorted(m.frame_id for m in load_database().messages if m.name not in answers)
 
 
