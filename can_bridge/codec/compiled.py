@@ -61,6 +61,8 @@ class SignalLayout:
     """Lowest physical value accepted (DBC minimum minus cantools' slack, -inf if none)."""
     high: float
     unit: str
+    choices: frozenset[int] = frozenset()
+    """Raw values of the signal's VAL_ table: cantools skips the range check for them."""
 
     @property
     def raw_min(self) -> int:
@@ -118,6 +120,7 @@ def signal_layout(signal: Signal, length_bytes: int) -> SignalLayout:
         low=-math.inf if signal.minimum is None else signal.minimum - slack,
         high=math.inf if signal.maximum is None else signal.maximum + slack,
         unit=signal.unit or "",
+        choices=frozenset(int(raw) for raw in (signal.choices or {})),
     )
 
 
@@ -172,6 +175,23 @@ def _raw_expression(layout: SignalLayout, var: str) -> str:
     if layout.conversion == "linear":
         return f"round(({var} - {_lit(layout.offset)}) / {_lit(layout.scale)})"
     return f"_linear_int_raw[{layout.name!r}]({var})"  # cantools' divmod path, rare
+
+
+def _accepts_expression(layout: SignalLayout, var: str) -> str:
+    """Source of cantools' range check of ``var`` (its ``assert_signals_encodable``)."""
+    test = f"{_lit(layout.low)} <= {var} <= {_lit(layout.high)}"
+    if layout.choices:
+        test = f"({test} or {_raw_expression(layout, var)} in {sorted(layout.choices)!r})"
+    return test
+
+
+def accepts(layout: SignalLayout, value: float) -> bool:
+    """cantools' range check of one physical value (slack, and VAL_ table raw values)."""
+    if layout.low <= value <= layout.high:
+        return True
+    if not layout.choices or not math.isfinite(value):
+        return False
+    return _to_raw(layout, value) in layout.choices
 
 
 def _phys_expression(layout: SignalLayout, var: str) -> str:
@@ -240,7 +260,7 @@ class CompiledMessage:
     def range_error(self, values: tuple[float, ...]) -> ValueError:
         """The encode error naming the first data signal outside its DBC range."""
         for layout, value in zip(self.data_layouts, values, strict=True):
-            if not layout.low <= value <= layout.high:
+            if not accepts(layout, value):
                 return ValueError(
                     f"cannot encode {self.name}: {layout.name} = {value} is outside "
                     f"[{layout.minimum}, {layout.maximum}] {layout.unit}".rstrip()
@@ -250,7 +270,7 @@ class CompiledMessage:
     def range_detail(self, values: tuple[float, ...]) -> str:
         """One-line detail of a RANGE rejection: the first signal outside its range."""
         for layout, value in zip(self.data_layouts, values, strict=True):
-            if not layout.low <= value <= layout.high:
+            if not accepts(layout, value):
                 return (f"{self.name}.{layout.name} = {value} {layout.unit}".rstrip()
                         + f" is outside [{layout.minimum}, {layout.maximum}]")  # fmt: skip
         return f"{self.name}: in range"
@@ -267,9 +287,7 @@ class CompiledMessage:
         args = [f"v{i}" for i in range(len(layouts))]
         checked = [(i, lay) for i, lay in enumerate(layouts) if not (
             math.isinf(lay.low) and math.isinf(lay.high))]  # fmt: skip
-        range_test = " and ".join(
-            f"{_lit(lay.low)} <= v{i} <= {_lit(lay.high)}" for i, lay in checked
-        ) or "True"
+        range_test = " and ".join(_accepts_expression(lay, f"v{i}") for i, lay in checked) or "True"
         values_tuple = "(" + "".join(f"{a}, " for a in args) + ")"
         raws: list[str] = []
         for i, lay in enumerate(layouts):
@@ -311,8 +329,7 @@ class CompiledMessage:
         decode_checked = [(i, lay) for i, lay in enumerate(layouts)
                           if needs_decode_range_check(lay)]  # fmt: skip
         decode_test = " and ".join(
-            f"{_lit(lay.low)} <= v{i} <= {_lit(lay.high)}" for i, lay in decode_checked
-        ) or "True"
+            _accepts_expression(lay, f"v{i}") for i, lay in decode_checked) or "True"
         source += [f"def in_range({', '.join(args)}):", f"    return {decode_test}", ""]
         source += [
             f"def quantize({', '.join(args)}):",
@@ -345,7 +362,7 @@ class CompiledMessage:
 
         def encode(*args: float) -> bytes:
             *values, counter = args
-            if not all(lay.low <= v <= lay.high for lay, v in zip(layouts, values, strict=True)):
+            if not all(accepts(lay, v) for lay, v in zip(layouts, values, strict=True)):
                 raise self.range_error(tuple(values))
             data = {crc_name: 0, counter_name: counter, **dict(zip(names, values, strict=True))}
             try:
@@ -359,7 +376,7 @@ class CompiledMessage:
             return int(decoded[counter_name]), tuple(decoded[name] for name in names)
 
         def in_range(*values: float) -> bool:
-            return all(lay.low <= v <= lay.high for lay, v in zip(layouts, values, strict=True))
+            return all(accepts(lay, v) for lay, v in zip(layouts, values, strict=True))
 
         def quantize(*values: float) -> tuple[float, ...]:
             return unpack(encode(*values, 0))[1]

@@ -1,0 +1,330 @@
+"""The compiled codec equals cantools (its oracle) on every message of the DBC, bit for bit:
+encoded bytes, decoded values (type and value), the Profile 2 CRC and the rejection reasons.
+Also: a modified DBC changes the codec with no code change, and the fuzzed receive pipeline
+never raises and gives every rejection a reason (issue 12, item 7)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import can
+import cantools
+import pytest
+from cantools.autosar import compute_profile2_crc
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from can_bridge.codec import (
+    Authenticator,
+    Codec,
+    Decoded,
+    Rejection,
+    RejectReason,
+    SecOCKey,
+    Skipped,
+    oracle,
+)
+from can_bridge.codec import crc as crc8
+from can_bridge.codec.e2e import CounterTracker
+from core.types import VehiclePose
+from dbc import DBC_PATH, e2e_data_id, load_database
+
+CODEC = Codec()
+DB = CODEC.db
+MESSAGES = [message.name for message in DB.messages]
+EXAMPLES = settings(max_examples=150)
+
+
+def _physical(signal: cantools.database.can.Signal) -> st.SearchStrategy[float]:
+    """Values in range, just outside it (within and beyond cantools' slack), far outside, and
+    the exact raw grid points (where rounding ties are decided)."""
+    low, high, scale = signal.minimum, signal.maximum, signal.scale
+    assert low is not None and high is not None
+    grid = st.integers(round((low - signal.offset) / scale) - 2,
+                       round((high - signal.offset) / scale) + 2).map(
+        lambda raw: raw * scale + signal.offset)  # fmt: skip
+    halves = grid.map(lambda value: value + scale / 2)
+    edges = st.sampled_from([low, high, low - scale * 1e-6, high + scale * 1e-6,
+                             low - scale * 2e-6, high + scale * 2e-6, low - 1.0, high + 1.0])
+    return st.one_of(st.floats(low, high), grid, halves, edges,
+                     st.floats(low - 10 * abs(high - low) - 1, high + 10 * abs(high - low) + 1))
+
+
+def _data_signals(name: str) -> list[cantools.database.can.Signal]:
+    spec = CODEC.compiled(name)
+    return [DB.get_message_by_name(name).get_signal_by_name(s) for s in spec.data_signals]
+
+
+def _values_of(name: str) -> st.SearchStrategy[list[float]]:
+    return st.tuples(*[_physical(signal) for signal in _data_signals(name)]).map(list)
+
+
+@pytest.mark.parametrize("name", MESSAGES)
+def test_every_message_compiles_to_the_fast_path(name: str) -> None:
+    assert CODEC.compiled(name).fast, name  # the project DBC never needs cantools at run time
+
+
+@pytest.mark.parametrize("name", MESSAGES)
+@EXAMPLES
+@given(data=st.data())
+def test_encode_equals_cantools_bytes_or_both_refuse(name: str, data) -> None:
+    spec, message = CODEC.compiled(name), DB.get_message_by_name(name)
+    values = data.draw(_values_of(name), label="values")
+    counter = data.draw(st.integers(0, 15), label="counter")
+    try:
+        expected = oracle.encode(message, dict(zip(spec.data_signals, values, strict=True)),
+                                 counter)  # fmt: skip
+    except cantools.database.EncodeError:
+        with pytest.raises(ValueError, match="outside"):
+            spec.encode(*values, counter)
+        with pytest.raises(ValueError, match="outside"):
+            spec.quantize(*values)
+        return
+    payload = spec.encode(*values, counter)
+    assert payload == expected
+    assert payload[1] & 0x0F == counter
+    decoded_counter, decoded = spec.unpack(payload)
+    expected_counter, expected_values = oracle.decode(message, payload)
+    assert decoded_counter == expected_counter == counter
+    assert repr(decoded) == repr(tuple(expected_values[s] for s in spec.data_signals))
+    assert repr(spec.quantize(*values)) == repr(decoded)  # the quantized sim's path
+
+
+@pytest.mark.parametrize("name", MESSAGES)
+@EXAMPLES
+@given(payload=st.binary(min_size=8, max_size=8))
+def test_decode_crc_and_range_of_random_payloads_equal_cantools(name: str, payload: bytes) -> None:
+    spec, message = CODEC.compiled(name), DB.get_message_by_name(name)
+    counter, values = spec.unpack(payload)
+    expected_counter, expected = oracle.decode(message, payload)
+    assert counter == expected_counter
+    assert repr(values) == repr(tuple(expected[s] for s in spec.data_signals))  # types too
+    assert spec.crc(payload) == compute_profile2_crc(payload, e2e_data_id(message))
+    frame = can.Message(arbitration_id=message.frame_id, is_extended_id=False, data=payload)
+    result = CODEC.decode_stateless(frame)
+    reason = result.reason if isinstance(result, Rejection) else None
+    assert reason == oracle.stateless_reason(DB, frame)
+    # with a valid CRC the range check decides alone, so exercise it on every payload
+    protected = bytes([spec.crc(payload)]) + payload[1:]
+    frame = can.Message(arbitration_id=message.frame_id, is_extended_id=False, data=protected)
+    result = CODEC.decode_stateless(frame)
+    reason = result.reason if isinstance(result, Rejection) else None
+    assert reason == oracle.stateless_reason(DB, frame)
+    assert reason in (None, RejectReason.RANGE)
+
+
+@pytest.mark.parametrize("name", MESSAGES)
+def test_every_counter_value_equals_cantools(name: str) -> None:
+    spec, message = CODEC.compiled(name), DB.get_message_by_name(name)
+    signals = _data_signals(name)
+    values = [min(max(0, s.minimum), s.maximum) for s in signals]
+    for counter in range(16):
+        payload = spec.encode(*values, counter)
+        assert payload == oracle.encode(message, dict(zip(spec.data_signals, values,
+                                                          strict=True)), counter)  # fmt: skip
+        assert spec.unpack(payload)[0] == counter
+
+
+@settings(max_examples=300)
+@given(data_id=st.integers(0, 255), payload=st.binary(min_size=2, max_size=64))
+def test_crc8h2f_equals_cantools_for_every_data_id(data_id: int, payload: bytes) -> None:
+    expected = compute_profile2_crc(payload, data_id)
+    assert crc8.profile2_crc(payload, data_id) == expected
+    assert crc8.unrolled_profile2_crc(len(payload), data_id)(payload) == expected
+
+
+def test_crc_table_is_the_polynomial_0x2f() -> None:
+    assert crc8.TABLE[1] == 0x2F and crc8.TABLE[0] == 0  # one byte 0x01 shifts in the poly
+    assert crc8.crc8h2f(b"123456789") == 0xDF  # CRC catalogue check value of CRC-8/AUTOSAR
+    for data_id in range(256):  # every data ID on one payload
+        assert crc8.profile2_crc(b"\x00\x05abc", data_id) == compute_profile2_crc(
+            b"\x00\x05abc", data_id)  # fmt: skip
+
+
+# --- the receive pipeline against the oracle, statefully ----------------------------------------
+
+
+def _frames() -> st.SearchStrategy[can.Message]:
+    """Valid frames of random messages/counters/values, and mutations of them."""
+
+    @st.composite
+    def frame(draw) -> can.Message:
+        name = draw(st.sampled_from(MESSAGES))
+        spec = CODEC.compiled(name)
+        signals = _data_signals(name)
+        values = [draw(st.floats(s.minimum, s.maximum)) for s in signals]
+        payload = bytearray(spec.encode(*values, draw(st.integers(0, 15))))
+        mutation = draw(st.sampled_from(["none", "none", "bit", "bytes", "dlc", "id"]))
+        frame_id = spec.frame_id
+        if mutation == "bit":
+            bit = draw(st.integers(0, 63))
+            payload[bit // 8] ^= 1 << (bit % 8)
+        elif mutation == "bytes":
+            payload = bytearray(draw(st.binary(min_size=8, max_size=8)))
+        elif mutation == "dlc":
+            payload = payload[: draw(st.integers(0, 7))]
+        elif mutation == "id":
+            frame_id = draw(st.sampled_from([m.frame_id for m in DB.messages] + [0x7FF, 0x0]))
+        return can.Message(arbitration_id=frame_id, is_extended_id=False, data=bytes(payload))
+
+    return frame()
+
+
+@settings(max_examples=100)
+@given(st.lists(_frames(), min_size=1, max_size=40))
+def test_pipeline_rejection_reasons_equal_the_oracle_pipeline(frames: list[can.Message]) -> None:
+    """cantools' stateless checks, then the counter state machine: same reason per frame
+    (an authenticator PDU on a codec without a key passes its checks and is Skipped)."""
+    codec, tracker = Codec(), CounterTracker()
+    pdu_ids = {layout.pdu.frame_id for layout in codec.secured.values()}
+    for frame in frames:
+        result = codec.decode(frame)
+        expected = oracle.stateless_reason(DB, frame)
+        if expected is None and frame.arbitration_id in pdu_ids:
+            assert isinstance(result, Skipped)
+            continue
+        if expected is None:
+            message = DB.get_message_by_frame_id(frame.arbitration_id)
+            counter, _ = oracle.decode(message, bytes(frame.data))
+            if not tracker.check(message.frame_id, counter).accepted:
+                expected = RejectReason.COUNTER
+        got = result.reason if isinstance(result, Rejection) else None
+        assert got == expected
+        if isinstance(result, Decoded):
+            _, values = oracle.decode(DB.get_message_by_frame_id(frame.arbitration_id),
+                                      bytes(frame.data))  # fmt: skip
+            assert repr(result.signals) == repr(values)
+
+
+# --- fuzzing: no exception escapes, every rejection has a reason --------------------------------
+
+KEY = SecOCKey(bytes(range(16)))
+
+
+@st.composite
+def _any_frame(draw) -> can.Message:
+    extended = draw(st.booleans())
+    fd = draw(st.booleans())
+    data = draw(st.binary(min_size=0, max_size=64 if fd else 8))
+    known = [m.frame_id for m in DB.messages]
+    frame_id = draw(st.one_of(st.sampled_from(known), st.integers(0, 0x1FFFFFFF if extended
+                                                                  else 0x7FF)))  # fmt: skip
+    remote = draw(st.booleans()) and not fd
+    return can.Message(
+        arbitration_id=frame_id, is_extended_id=extended, is_fd=fd, data=b"" if remote else data,
+        is_remote_frame=remote, is_error_frame=draw(st.booleans()),
+        dlc=draw(st.integers(0, 15)) if remote else None, check=False,
+    )  # fmt: skip
+
+
+@settings(max_examples=300)
+@given(st.lists(st.one_of(_any_frame(), _frames()), min_size=1, max_size=30), st.booleans())
+def test_fuzzed_frames_never_raise_and_every_rejection_has_a_reason(frames, with_key) -> None:
+    codec = Codec(authenticator=Authenticator(KEY) if with_key else None)
+    for frame in frames:
+        result = codec.decode(frame)
+        assert isinstance(result, Decoded | Rejection | Skipped)
+        if isinstance(result, Rejection):
+            assert isinstance(result.reason, RejectReason) and result.detail
+        stateless = codec.decode_stateless(frame)
+        assert isinstance(stateless, Decoded | Rejection)
+    counted = codec.rejections.total() + codec.accepted.total() + codec.skipped.total()
+    if not with_key:  # without SecOC every frame is counted exactly once
+        assert counted == len(frames)
+    else:  # a held frame replaced or left unverified is counted again as unauthenticated
+        assert counted >= len(frames)
+
+
+# --- the DBC is the single source of truth ------------------------------------------------------
+
+
+def _modified_dbc(tmp_path: Path, replacements: dict[str, str]) -> cantools.database.can.Database:
+    text = DBC_PATH.read_text()
+    for old, new in replacements.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "modified.dbc"
+    path.write_text(text)
+    return load_database(path)
+
+
+def test_a_moved_and_rescaled_signal_changes_the_codec_with_no_code_change(tmp_path) -> None:
+    db = _modified_dbc(tmp_path, {
+        'SG_ VehicleX : 16|24@1- (0.001,0) [-8388.608|8388.607] "m"':
+            'SG_ VehicleX : 40|24@1- (0.01,0) [-83886.08|83886.07] "m"',
+        'SG_ VehicleY : 40|24@1- (0.001,0) [-8388.608|8388.607] "m"':
+            'SG_ VehicleY : 16|24@1- (0.001,0) [-8388.608|8388.607] "m"',
+    })  # fmt: skip
+    codec = Codec(db)
+    pose = VehiclePose(x=12345.678, y=-1.2345, yaw=0.5, speed=2.0)
+    frame = codec.encode_pose(pose, 3)[0]
+    message = db.get_message_by_name("VehiclePose")
+    assert bytes(frame.data) == oracle.encode(message, {"VehicleX": 12345.678,
+                                                        "VehicleY": -1.2345}, 3)  # fmt: skip
+    assert bytes(frame.data) != bytes(CODEC.encode_pose(VehiclePose(1.0, -1.2345, 0.5, 2.0),
+                                                        3)[0].data)  # fmt: skip
+    quantized = codec.quantize_pose(pose)
+    assert quantized.x == pytest.approx(12345.68, abs=1e-9)  # the new 0.01 m resolution
+    assert quantized.y == pytest.approx(-1.234, abs=1e-9) or quantized.y == pytest.approx(
+        -1.235, abs=1e-9)  # fmt: skip
+    with pytest.raises(ValueError, match="VehicleX"):
+        CODEC.encode_pose(pose, 3)  # the project DBC's range is +-8388.607 m
+    decoded = codec.decode(frame)
+    assert isinstance(decoded, Decoded) and decoded.signals["VehicleX"] == quantized.x
+
+
+@settings(max_examples=100)
+@given(st.floats(-1.5708, 1.5708), st.integers(0, 15))
+def test_a_motorola_signal_is_compiled_too(angle: float, counter: int) -> None:
+    db = _MOTOROLA_DB
+    codec = Codec(db)
+    spec = codec.compiled("VehicleSteering")
+    assert spec.fast
+    payload = spec.encode(angle, counter)
+    message = db.get_message_by_name("VehicleSteering")
+    assert payload == oracle.encode(message, {"VehicleSteeringAngle": angle}, counter)
+    assert repr(spec.unpack(payload)[1]) == repr((oracle.decode(message, payload)[1][
+        "VehicleSteeringAngle"],))  # fmt: skip
+
+
+def test_a_float_signal_falls_back_to_cantools(tmp_path) -> None:
+    db = _modified_dbc(tmp_path, {
+        'SG_ VehicleSteeringAngle : 16|16@1- (0.0001,0) [-1.5708|1.5708] "rad"':
+            'SG_ VehicleSteeringAngle : 16|32@1- (1,0) [-1.5708|1.5708] "rad"',
+        "VAL_ 128 RunState": "SIG_VALTYPE_ 274 VehicleSteeringAngle : 1;\nVAL_ 128 RunState",
+    })  # fmt: skip
+    codec = Codec(db)
+    spec = codec.compiled("VehicleSteering")
+    assert not spec.fast
+    message = db.get_message_by_name("VehicleSteering")
+    payload = spec.encode(0.123, 5)
+    assert payload == oracle.encode(message, {"VehicleSteeringAngle": 0.123}, 5)
+    assert spec.unpack(payload) == (5, (oracle.decode(message, payload)[1][
+        "VehicleSteeringAngle"],))  # fmt: skip
+    assert math.isclose(spec.quantize(0.123)[0], 0.123, rel_tol=1e-7)
+    with pytest.raises(ValueError, match="outside"):
+        spec.encode(2.0, 0)
+    frame = can.Message(arbitration_id=message.frame_id, is_extended_id=False, data=payload)
+    assert isinstance(codec.decode(frame), Decoded)
+
+
+def _motorola_db() -> cantools.database.can.Database:
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        return _modified_dbc(Path(tmp), {
+            'SG_ VehicleSteeringAngle : 16|16@1- (0.0001,0) [-1.5708|1.5708] "rad"':
+                'SG_ VehicleSteeringAngle : 23|16@0- (0.0001,0) [-1.5708|1.5708] "rad"',
+        })  # fmt: skip
+
+
+_MOTOROLA_DB = _motorola_db()
+
+
+def test_e2e_layout_outside_profile2_is_refused(tmp_path) -> None:
+    db = _modified_dbc(tmp_path, {
+        "SG_ VehicleSteering_Counter : 8|4@1+": "SG_ VehicleSteering_Counter : 12|4@1+",
+    })  # fmt: skip
+    with pytest.raises(ValueError, match="E2E Profile 2"):
+        Codec(db)
