@@ -27,6 +27,7 @@ from can_bridge.codec import (
 )
 from can_bridge.codec import crc as crc8
 from can_bridge.codec.e2e import CounterTracker
+from can_bridge.codec.schema import SampleKind
 from core.types import VehiclePose
 from dbc import DBC_PATH, e2e_data_id, load_database
 
@@ -328,3 +329,67 @@ def test_e2e_layout_outside_profile2_is_refused(tmp_path) -> None:
     })  # fmt: skip
     with pytest.raises(ValueError, match="E2E Profile 2"):
         Codec(db)
+
+
+# --- the generated per-kind paths equal the general path ----------------------------------------
+
+
+def _loose(signal_kind: str) -> st.SearchStrategy[float]:
+    return st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
+                     st.floats(-50.0, 50.0), st.sampled_from([True, 0, 1, 2, 3]))  # fmt: skip
+
+
+@settings(max_examples=300)
+@given(st.tuples(*[_loose("pose")] * 6), st.booleans(), st.integers(0, 15))
+def test_generated_pose_path_equals_the_general_path(values, saturate, counter) -> None:
+    """Fast (generated) and general (field by field) paths: same frames or the same error."""
+    from can_bridge.codec.pipeline import _fields
+
+    pose = VehiclePose(*values)
+
+    def outcome(call):
+        try:
+            return [bytes(frame.data) for frame in call()]
+        except ValueError as error:
+            return str(error)
+
+    fast = outcome(lambda: CODEC.encode_pose(pose, counter, saturate=saturate))
+    general = outcome(lambda: CODEC._encode_kind(SampleKind.POSE, _fields(pose), counter,
+                                                 saturate))  # fmt: skip
+    assert fast == general
+    try:
+        quantized = CODEC.quantize_pose(pose, saturate=saturate)
+    except ValueError as error:
+        assert str(error) == general
+    else:
+        assert quantized == CODEC.decode_own(SampleKind.POSE, CODEC.encode_pose(
+            pose, 0, saturate=saturate))  # fmt: skip
+
+
+@settings(max_examples=300)
+@given(st.fixed_dictionaries({"xe": _loose(""), "ye": _loose(""), "theta_e": _loose("")},
+                             optional={"s1": _loose(""), "s2": _loose(""), "status": _loose("")}),
+       st.booleans())  # fmt: skip
+def test_generated_diagnostics_path_equals_the_general_path(internals, saturate) -> None:
+    def outcome(call):
+        try:
+            return [bytes(frame.data) for frame in call()]
+        except ValueError as error:
+            return str(error)
+
+    fast = outcome(lambda: CODEC.encode_diagnostics(internals, 5, saturate=saturate))
+    general = outcome(lambda: CODEC._encode_kind(SampleKind.DIAGNOSTICS, internals, 5,
+                                                 saturate))  # fmt: skip
+    assert fast == general
+
+
+def test_fast_frames_equal_constructed_frames() -> None:
+    from can_bridge.codec.frame import FAST, KNOWN_SLOTS, new_frame
+
+    assert FAST  # the installed python-can has the slots the fast builder knows
+    fast = new_frame(0x110, 8, b"\x01\x02\x03\x04\x05\x06\x07\x08", 1.5)
+    built = can.Message(timestamp=1.5, arbitration_id=0x110, is_extended_id=False, dlc=8,
+                        data=b"\x01\x02\x03\x04\x05\x06\x07\x08")  # fmt: skip
+    for slot in KNOWN_SLOTS - {"__weakref__"}:
+        assert getattr(fast, slot) == getattr(built, slot), slot
+        assert type(getattr(fast, slot)) is type(getattr(built, slot)), slot

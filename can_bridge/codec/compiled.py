@@ -11,6 +11,8 @@ generates (once, with ``exec``) straight-line Python functions for that message:
   (``raw * scale + offset``) after shifts, masks and sign extension;
 - ``in_range(*values)``: the decode range check, only for signals whose raw range reaches
   outside their DBC [min, max] (decided from the DBC at compile time);
+- ``decode(payload)`` -> (counter, signals by name), or None if out of range: the receiver's
+  unpack, range check and signal dict in one call;
 - ``quantize(*values)``: ``unpack(encode(values))`` without building bytes.
 
 Nothing is written by hand: a change to the DBC changes the generated code with no code
@@ -238,6 +240,8 @@ class CompiledMessage:
         self.crc: Callable[[bytes], int] = crc8.unrolled_profile2_crc(self.length, data_id)
         self.encode: Callable[..., bytes]
         self.unpack: Callable[[bytes], tuple[int, tuple[float, ...]]]
+        self.decode: Callable[[bytes], tuple[int, dict[str, float]] | None]
+        """(counter, signals by name) of a payload, None if a value is outside its range."""
         self.in_range: Callable[..., bool]
         self.quantize: Callable[..., tuple[float, ...]]
         if self.fast:
@@ -331,6 +335,12 @@ class CompiledMessage:
         decode_test = " and ".join(
             _accepts_expression(lay, f"v{i}") for i, lay in decode_checked) or "True"
         source += [f"def in_range({', '.join(args)}):", f"    return {decode_test}", ""]
+        decode = [*unpack[:-1]]
+        decode += [f"    v{i} = {_phys_expression(lay, f'r{i}')}" for i, lay in enumerate(layouts)]
+        decode += [f"    if not ({decode_test}): return None"]
+        items = ", ".join(f"{lay.name!r}: v{i}" for i, lay in enumerate(layouts))
+        decode += [f"    return (x >> {counter.shift}) & {(1 << counter.length) - 1}, {{{items}}}"]
+        source += [*[line.replace("def unpack(p):", "def decode(p):") for line in decode], ""]
         source += [
             f"def quantize({', '.join(args)}):",
             f"    if not ({range_test}):",
@@ -351,6 +361,7 @@ class CompiledMessage:
         self.source = "\n".join(source)
         exec(compile(self.source, f"<compiled DBC message {self.name}>", "exec"), namespace)
         self.encode = namespace["encode"]  # type: ignore[assignment]
+        self.decode = namespace["decode"]  # type: ignore[assignment]
         self.unpack = namespace["unpack"]  # type: ignore[assignment]
         self.in_range = namespace["in_range"]  # type: ignore[assignment]
         self.quantize = namespace["quantize"]  # type: ignore[assignment]
@@ -381,5 +392,12 @@ class CompiledMessage:
         def quantize(*values: float) -> tuple[float, ...]:
             return unpack(encode(*values, 0))[1]
 
+        def decode(payload: bytes) -> tuple[int, dict[str, float]] | None:
+            counter, values = unpack(payload)
+            if not in_range(*values):
+                return None
+            return counter, dict(zip(names, values, strict=True))
+
         self.source = "<cantools>"
         self.encode, self.unpack, self.in_range, self.quantize = encode, unpack, in_range, quantize
+        self.decode = decode

@@ -35,6 +35,8 @@ from cantools.database.can import Database
 
 from can_bridge.codec import e2e
 from can_bridge.codec.compiled import CompiledMessage
+from can_bridge.codec.frame import new_frame
+from can_bridge.codec.kinds import Irregular, KindCodec
 from can_bridge.codec.rejections import Rejection, RejectionCounter, RejectReason
 from can_bridge.codec.schema import (
     DIAGNOSTIC_DEFAULTS,
@@ -56,6 +58,7 @@ from core.types import Command, ReferenceSample, VehiclePose
 from dbc import e2e_data_id, load_database
 
 _TWO_PI = 2.0 * math.pi
+_OK = e2e.CounterStatus.OK
 _isfinite = math.isfinite
 
 
@@ -176,6 +179,8 @@ class Codec:
             kind: tuple(_MessagePlan(kind, self._by_name[name]) for name in names)
             for kind, names in self._messages_of.items()
         }
+        self._kinds = {kind: KindCodec(kind, tuple(plan.compiled for plan in self._plans[kind]))
+                       for kind in SIGNAL_MAP}  # fmt: skip
         self._field_of = {
             kind: tuple(
                 (field, plan_index, plan.compiled.data_signals.index(signal))
@@ -190,8 +195,9 @@ class Codec:
         self._auth_by_id = {layout.pdu.frame_id: layout for layout in self.secured.values()}
         self._secured_ids = {self._by_name[name].frame_id: layout
                              for name, layout in self.secured.items()}  # fmt: skip
+        self._secoc_ids = frozenset(self._auth_by_id) | frozenset(self._secured_ids)
         self.authenticator = authenticator
-        self._held: dict[int, tuple[bytes, int, tuple[float, ...], can.Message]] = {}
+        self._held: dict[int, tuple[bytes, int, dict[str, float], can.Message]] = {}
         self.tracker = e2e.CounterTracker(max_delta_counter, sync_frames)
         self.rejections = RejectionCounter()
         self.accepted: Counter[str] = Counter()
@@ -268,8 +274,7 @@ class Codec:
 
     @staticmethod
     def _frame(spec: CompiledMessage, payload: bytes, timestamp: float = 0.0) -> can.Message:
-        return can.Message(timestamp=timestamp, arbitration_id=spec.frame_id,
-                           is_extended_id=False, dlc=spec.length, data=payload)  # fmt: skip
+        return new_frame(spec.frame_id, spec.length, payload, timestamp)
 
     def _values(self, kind: SampleKind, values: Mapping[str, float],
                 saturate: bool) -> list[tuple[CompiledMessage, list[float]]]:  # fmt: skip
@@ -290,28 +295,44 @@ class Codec:
     def _encode_kind(
         self, kind: SampleKind, values: Mapping[str, float], counter: int, saturate: bool
     ) -> list[can.Message]:
+        """The general path: every field checked by ``_FieldPlan`` (errors name the field)."""
         _check_counter(counter)
+        if kind is SampleKind.DIAGNOSTICS:
+            values = {**DIAGNOSTIC_DEFAULTS, **values}
         return [self._frame(spec, spec.encode(*row, counter))
                 for spec, row in self._values(kind, values, saturate)]  # fmt: skip
+
+    def _encode_fast(self, kind: SampleKind, source: object, counter: int,
+                     saturate: bool) -> list[can.Message]:  # fmt: skip
+        """The generated path (``kinds.KindCodec``); the general one for irregular input."""
+        _check_counter(counter)
+        kind_codec = self._kinds[kind]
+        try:
+            if saturate:
+                return kind_codec.encode_saturated(source, counter)
+            return kind_codec.encode(source, counter)
+        except (Irregular, KeyError):
+            values = _fields(source) if kind in _OBJECT_KINDS else source  # type: ignore
+            return self._encode_kind(kind, values, counter, saturate)  # type: ignore[arg-type]
 
     def encode_pose(
         self, pose: VehiclePose, counter: int, *, saturate: bool = False
     ) -> list[can.Message]:
         """VehiclePose, VehicleMotion and VehicleSteering frames of one measured pose."""
-        return self._encode_kind(SampleKind.POSE, _fields(pose), counter, saturate)
+        return self._encode_fast(SampleKind.POSE, pose, counter, saturate)
 
     def encode_reference(
         self, ref: ReferenceSample, counter: int, *, saturate: bool = False
     ) -> list[can.Message]:
         """ReferencePosition, ReferenceMotion and ReferenceDerivatives frames of one sample."""
-        return self._encode_kind(SampleKind.REFERENCE, _fields(ref), counter, saturate)
+        return self._encode_fast(SampleKind.REFERENCE, ref, counter, saturate)
 
     def encode_command(
         self, cmd: Command, mode: int, counter: int, *, saturate: bool = False
     ) -> can.Message:
         """The ControlCommand frame: set-points and mode (ControlMode)."""
         values = {"steering_angle": cmd.steering_angle, "speed": cmd.speed, "mode": int(mode)}
-        (frame,) = self._encode_kind(SampleKind.COMMAND, values, counter, saturate)
+        (frame,) = self._encode_fast(SampleKind.COMMAND, values, counter, saturate)
         return frame
 
     def encode_diagnostics(
@@ -321,8 +342,7 @@ class Codec:
 
         internals: xe, ye, theta_e (required), s1, s2, status (default 0); other keys ignored.
         """
-        values = {**DIAGNOSTIC_DEFAULTS, **internals}
-        return self._encode_kind(SampleKind.DIAGNOSTICS, values, counter, saturate)
+        return self._encode_fast(SampleKind.DIAGNOSTICS, internals, counter, saturate)
 
     def encode_bench_control(
         self,
@@ -338,7 +358,7 @@ class Codec:
             "run_state": int(run_state),
             "sample_period": sample_period,
         }
-        (frame,) = self._encode_kind(SampleKind.BENCH, values, counter, False)
+        (frame,) = self._encode_fast(SampleKind.BENCH, values, counter, False)
         return frame
 
     def secure(self, frame: can.Message, freshness: int) -> list[can.Message]:
@@ -361,7 +381,7 @@ class Codec:
 
     # --- decoding ---------------------------------------------------------------------------
 
-    def _parse(self, msg: can.Message) -> tuple[CompiledMessage, bytes, int, tuple] | Rejection:
+    def _parse(self, msg: can.Message) -> tuple[CompiledMessage, bytes, int, dict] | Rejection:
         """Format, id, length, CRC and range checks (stateless)."""
         frame_id = msg.arbitration_id
         if msg.is_error_frame or msg.is_remote_frame or msg.is_fd or msg.is_extended_id:
@@ -379,11 +399,11 @@ class Codec:
         if data[0] != spec.crc(data):
             return Rejection(RejectReason.CRC, frame_id, f"{spec.name}: E2E CRC mismatch (byte 0 "
                              f"= 0x{data[0]:02X})", msg.timestamp)  # fmt: skip
-        counter, values = spec.unpack(data)
-        if not spec.in_range(*values):
-            return Rejection(RejectReason.RANGE, frame_id, spec.range_detail(values),
-                             msg.timestamp)  # fmt: skip
-        return spec, data, counter, values
+        decoded = spec.decode(data)
+        if decoded is None:
+            detail = spec.range_detail(spec.unpack(data)[1])
+            return Rejection(RejectReason.RANGE, frame_id, detail, msg.timestamp)
+        return spec, data, decoded[0], decoded[1]
 
     @staticmethod
     def _format_rejection(msg: can.Message) -> Rejection:
@@ -401,7 +421,31 @@ class Codec:
     def decode(self, msg: can.Message) -> Decoded | Rejection | Skipped:
         """Check and decode one received frame; a Rejection is also counted in ``rejections``,
         a ``Skipped`` (secured frame awaiting its authenticator, or an authenticator PDU on a
-        codec without a key) in ``skipped``."""
+        codec without a key) in ``skipped``.
+
+        The common case -- a well-formed frame of a known id that passes every check -- takes
+        a straight path; anything else the general one (``_decode_checked``), which runs the
+        same checks in order and names the first that fails. Only the counter check has state,
+        and it runs exactly once per frame, on either path.
+        """
+        frame_id = msg.arbitration_id
+        spec = self._by_id.get(frame_id)
+        data = msg.data
+        if not (spec is None or msg.is_error_frame or msg.is_remote_frame or msg.is_fd
+                or msg.is_extended_id or frame_id in self._secoc_ids
+                or msg.dlc != spec.length or len(data) != spec.length):  # fmt: skip
+            data = bytes(data)
+            if data[0] == spec.crc(data):
+                decoded = spec.decode(data)
+                if decoded is not None:
+                    counter, signals = decoded
+                    status = self.tracker.check(frame_id, counter)
+                    if status is _OK or status.accepted:
+                        self.accepted[spec.name] += 1
+                        return Decoded(spec.name, frame_id, signals, counter, msg.timestamp)
+                    detail = f"{spec.name}: alive counter {counter} {status.value}"
+                    self.rejections.add(RejectReason.COUNTER)
+                    return Rejection(RejectReason.COUNTER, frame_id, detail, msg.timestamp)
         result = self._decode_checked(msg)
         cls = result.__class__
         if cls is Decoded:
@@ -416,22 +460,21 @@ class Codec:
         parsed = self._parse(msg)
         if parsed.__class__ is Rejection:
             return parsed  # type: ignore[return-value]
-        spec, data, counter, values = parsed  # type: ignore[misc]
-        if self._auth_by_id or self._secured_ids:
-            authenticated = self._authenticate(spec, data, counter, values, msg)
+        spec, data, counter, signals = parsed  # type: ignore[misc]
+        if spec.frame_id in self._secoc_ids:
+            authenticated = self._authenticate(spec, data, counter, signals, msg)
             if authenticated is not None:
                 if authenticated.__class__ is not tuple:
                     return authenticated  # type: ignore[return-value]
-                spec, counter, values, msg = authenticated  # type: ignore[misc]
+                spec, counter, signals, msg = authenticated  # type: ignore[misc]
         status = self.tracker.check(spec.frame_id, counter)
         if not status.accepted:
             detail = f"{spec.name}: alive counter {counter} {status.value}"
             return Rejection(RejectReason.COUNTER, spec.frame_id, detail, msg.timestamp)
-        signals = dict(zip(spec.data_signals, values, strict=True))
         return Decoded(spec.name, spec.frame_id, signals, counter, msg.timestamp)
 
     def _authenticate(self, spec: CompiledMessage, data: bytes, counter: int,
-                      values: tuple, msg: can.Message):  # fmt: skip
+                      signals: dict, msg: can.Message):  # fmt: skip
         """SecOC step: None (not a SecOC frame, go on), a Skipped/Rejection to return, or the
         (spec, counter, values, msg) of a secured frame its authenticator PDU just verified."""
         frame_id = spec.frame_id
@@ -440,7 +483,7 @@ class Codec:
             if frame_id not in self._secured_ids or self.authenticator is None:
                 return None
             previous = self._held.get(frame_id)
-            self._held[frame_id] = (data, counter, values, msg)
+            self._held[frame_id] = (data, counter, signals, msg)
             if previous is not None:
                 self.rejections.add(RejectReason.UNAUTHENTICATED)
             return Skipped(spec.name, frame_id, "held until its authenticator PDU", msg.timestamp)
@@ -455,8 +498,8 @@ class Codec:
             return Rejection(RejectReason.UNAUTHENTICATED, frame_id, f"{spec.name}: no "
                              f"{secured.name} frame with counter {counter} to authenticate",
                              msg.timestamp)  # fmt: skip
-        secured_data, secured_counter, secured_values, secured_msg = held
-        truncated, mac = layout.pdu_fields(values)
+        secured_data, secured_counter, secured_signals, secured_msg = held
+        truncated, mac = layout.pdu_fields(signals)
         verdict = self.authenticator.verify(secured.frame_id, layout.secoc_data_id,
                                             secured_data, truncated, layout.freshness_bits,
                                             mac, layout.mac_bits)  # fmt: skip
@@ -465,15 +508,14 @@ class Codec:
             detail = (f"{secured.name}: freshness not newer than the last accepted (replayed or "
                       "stale)" if verdict == "stale" else f"{secured.name}: MAC mismatch")
             return Rejection(reason, secured.frame_id, detail, msg.timestamp)
-        return secured, secured_counter, secured_values, secured_msg
+        return secured, secured_counter, secured_signals, secured_msg
 
     def decode_stateless(self, msg: can.Message) -> Decoded | Rejection:
         """Like ``decode`` but without the counter check, authentication and counting (tools)."""
         parsed = self._parse(msg)
         if parsed.__class__ is Rejection:
             return parsed  # type: ignore[return-value]
-        spec, _, counter, values = parsed  # type: ignore[misc]
-        signals = dict(zip(spec.data_signals, values, strict=True))
+        spec, _, counter, signals = parsed  # type: ignore[misc]
         return Decoded(spec.name, spec.frame_id, signals, counter, msg.timestamp)
 
     def reset(self) -> None:
@@ -492,6 +534,10 @@ class Codec:
         self, kind: SampleKind, signals_by_message: Mapping[str, Mapping[str, float]]
     ) -> SampleValue:
         """Build the domain value of ``kind`` from decoded signals keyed by message name."""
+        try:
+            return self._kinds[kind].from_signals(signals_by_message)  # type: ignore[return-value]
+        except Irregular:
+            pass
         values = {
             field_name: signals_by_message[message_name][signal_name]
             for field_name, (message_name, signal_name) in SIGNAL_MAP[kind].items()
@@ -508,6 +554,9 @@ class Codec:
         for frame in frames:
             spec = self._by_id[frame.arbitration_id]
             rows[spec.name] = spec.unpack(bytes(frame.data))[1]
+        kind_codec = self._kinds[kind]
+        if kind_codec.complete:
+            return kind_codec.from_values(*[rows[m.name] for m in kind_codec.messages])  # type: ignore
         values = {}
         for field, plan_index, signal_index in self._field_of[kind]:
             values[field] = rows[self._plans[kind][plan_index].compiled.name][signal_index]
@@ -520,8 +569,21 @@ class Codec:
         return {field: rows[plan_index][signal_index]
                 for field, plan_index, signal_index in self._field_of[kind]}  # fmt: skip
 
+    def _quantize_fast(self, kind: SampleKind, source: object, saturate: bool) -> object | None:
+        """The generated quantisation (``kinds.KindCodec``); None for irregular input."""
+        kind_codec = self._kinds[kind]
+        try:
+            if saturate:
+                return kind_codec.quantize_saturated(source)
+            return kind_codec.quantize(source)
+        except (Irregular, KeyError):
+            return None
+
     def quantize_pose(self, pose: VehiclePose, *, saturate: bool = False) -> VehiclePose:
         """The pose a receiver decodes after ``encode_pose`` (encode -> decode)."""
+        fast = self._quantize_fast(SampleKind.POSE, pose, saturate)
+        if fast is not None:
+            return fast  # type: ignore[return-value]
         values = self._quantized(SampleKind.POSE, _fields(pose), saturate)
         return VehiclePose(**{k: float(v) for k, v in values.items()})
 
@@ -529,6 +591,9 @@ class Codec:
         self, ref: ReferenceSample, *, saturate: bool = False
     ) -> ReferenceSample:
         """The reference a receiver decodes after ``encode_reference``."""
+        fast = self._quantize_fast(SampleKind.REFERENCE, ref, saturate)
+        if fast is not None:
+            return fast  # type: ignore[return-value]
         values = self._quantized(SampleKind.REFERENCE, _fields(ref), saturate)
         return ReferenceSample(**{k: float(v) for k, v in values.items()})
 
@@ -536,6 +601,9 @@ class Codec:
         """The command a receiver decodes after ``encode_command``."""
         values = {"steering_angle": cmd.steering_angle, "speed": cmd.speed,
                   "mode": int(ControlMode.TRACKING)}  # fmt: skip
+        fast = self._quantize_fast(SampleKind.COMMAND, values, saturate)
+        if fast is not None:
+            return fast.command  # type: ignore[attr-defined]
         quantized = self._quantized(SampleKind.COMMAND, values, saturate)
         return Command(float(quantized["steering_angle"]), float(quantized["speed"]))
 
@@ -543,6 +611,9 @@ class Codec:
         self, internals: Mapping[str, float], *, saturate: bool = False
     ) -> dict[str, float]:
         """The diagnostics a receiver decodes after ``encode_diagnostics``."""
+        fast = self._quantize_fast(SampleKind.DIAGNOSTICS, internals, saturate)
+        if fast is not None:
+            return fast  # type: ignore[return-value]
         values = self._quantized(SampleKind.DIAGNOSTICS, {**DIAGNOSTIC_DEFAULTS, **internals},
                                  saturate)  # fmt: skip
         value = _domain_value(SampleKind.DIAGNOSTICS, values)
@@ -557,6 +628,7 @@ def _check_counter(counter: int) -> None:
         )
 
 
+_OBJECT_KINDS = frozenset({SampleKind.POSE, SampleKind.REFERENCE})
 _POSE_FIELDS = tuple(SIGNAL_MAP[SampleKind.POSE])
 _REFERENCE_FIELDS = tuple(SIGNAL_MAP[SampleKind.REFERENCE])
 

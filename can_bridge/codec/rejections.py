@@ -24,9 +24,9 @@ class RejectReason(StrEnum):
     COUNTER = "counter"
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Rejection:
-    """A rejected frame: the reason, the frame id and a one-line detail."""
+    """A rejected frame: the reason, the frame id and a one-line detail (read-only)."""
 
     reason: RejectReason
     frame_id: int

@@ -1,6 +1,10 @@
 """What the bench's frames mean: enums of the DBC's value tables, the domain field -> DBC
 signal map of each sample kind, and the data types the codec hands out.
 
+The data types are slotted dataclasses, not frozen ones: a frozen dataclass costs about 1 us
+more per instance (``object.__setattr__`` per field), and one is made per frame. Treat them as
+read-only.
+
 Names only, no layout: start bits, lengths, scales, offsets and ranges all come from the DBC
 (``compiled.py`` reads them from cantools' message definitions at load time).
 """
@@ -135,7 +139,7 @@ def sample_counter(sample_index: int) -> int:
     return sample_index % COUNTER_MODULUS
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Decoded:
     """An accepted frame: physical values by DBC signal name (without CRC and counter)."""
 
@@ -146,7 +150,7 @@ class Decoded:
     timestamp: float
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Skipped:
     """A frame that passed its checks but yields nothing for the layers above (yet): a secured
     frame held until its authenticator PDU, or an authenticator PDU on a codec without a key."""
@@ -157,7 +161,7 @@ class Skipped:
     timestamp: float
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class CommandSample:
     """A decoded ControlCommand: the set-points and the controller's mode."""
 
@@ -165,7 +169,7 @@ class CommandSample:
     mode: ControlMode
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class BenchState:
     """A decoded BenchControl: sample index k, run state, sample period Ts [s]."""
 
@@ -177,7 +181,7 @@ class BenchState:
 SampleValue = VehiclePose | ReferenceSample | CommandSample | dict[str, float] | BenchState
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Sample:
     """A complete sample: all its frames arrived with the same counter."""
 

@@ -107,9 +107,10 @@ class SecuredLayout:
         values[self.mac_index] = mac
         return tuple(values)
 
-    def pdu_fields(self, values: tuple) -> tuple[int, int]:
-        """(truncated freshness, truncated MAC) from the PDU's decoded data-signal values."""
-        return int(values[self.freshness_index]), int(values[self.mac_index])
+    def pdu_fields(self, signals: dict[str, float]) -> tuple[int, int]:
+        """(truncated freshness, truncated MAC) from the PDU's decoded signals."""
+        names = self.pdu.data_signals
+        return int(signals[names[self.freshness_index]]), int(signals[names[self.mac_index]])
 
 
 def secured_layouts(db: Database, compiled: dict[str, CompiledMessage]) -> dict[str, SecuredLayout]:
