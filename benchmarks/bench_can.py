@@ -3,7 +3,8 @@ each figure with the ratio to a baseline measured in the same run.
 
     python benchmarks/bench_can.py [--uml] [--repeats 5] [--law smc] [--json out.json]
 
-- Lockstep steps/s (target >= 2,000 on the virtual bus): median over repeats of n / loop time,
+- Lockstep steps/s (issue 14 targets: CAN bench >= 5,000 and >= 0.15 of sim; sim --quantize
+  >= 15,000 and >= 0.4 of sim): median over repeats of n / loop time,
   the loop timed the same way for every variant by the plant itself (:class:`TimedPlant`: from
   the first measurement to the end of the last step), so set-up (FMU instantiation, reference
   planning, a controller process's start-up) is excluded everywhere. Baseline:
@@ -13,14 +14,15 @@ each figure with the ratio to a baseline measured in the same run.
   controller a separate ``canloop controller`` process, against the baselines measured in the
   same guest (and the virtual bus in the same guest, to separate UML's cost from vcan's).
 - Real time at 100 Hz and 10 Hz on the virtual bus: loop-period jitter |period_k - P| and
-  pose->command latency, p50/p99 (target p99 < 2 ms at 100 Hz). Baselines: the same pacing
-  loop doing no work (jitter) and the control law's own compute time on the same inputs
-  (latency).
+  pose->command latency, p50/p99 (target at 100 Hz: p50 <= 0.2 ms, p99 <= 1 ms). Baselines:
+  the same pacing loop doing no work (jitter) and the control law's own compute time on the
+  same inputs (latency).
 - Bus load at 500 kbit/s from the frames actually recorded (``busload.frame_bits``, worst-case
   stuffing), at Ts = 0.1 s (lockstep log) and at 100 Hz (real-time log). Baseline: the load
   the DBC declares (every message at its GenMsgCycleTime, scaled to the rate).
 
-The machine is shared and noisy: expect 10-30 % spread between invocations.
+The codec alone: benchmarks/bench_codec.py. The machine is shared and noisy: expect 10-30 %
+spread between invocations.
 """
 
 from __future__ import annotations
@@ -50,8 +52,12 @@ from fmu.plant import Plant
 REPO = Path(__file__).resolve().parents[1]
 
 BITRATE = 500_000  # bit/s, the DBC's classic CAN bus
-LOCKSTEP_TARGET = 2000.0  # steps/s on the virtual bus (issue 4)
-LATENCY_P99_TARGET = 2.0  # ms at 100 Hz on the virtual bus (issue 4)
+LOCKSTEP_TARGET = 5000.0  # steps/s on the virtual bus (issue 14)
+LOCKSTEP_RATIO_TARGET = 0.15  # of the in-process sim (issue 14)
+QUANTIZED_TARGET = 15000.0  # steps/s of sim --quantize (issue 14)
+QUANTIZED_RATIO_TARGET = 0.4  # of the in-process sim (issue 14)
+LATENCY_P50_TARGET = 0.2  # ms at 100 Hz on the virtual bus (issue 14)
+LATENCY_P99_TARGET = 1.0  # ms at 100 Hz on the virtual bus (issue 14)
 REALTIME_RATES = (100.0, 10.0)  # Hz
 REALTIME_SECONDS = {100.0: 5.0, 10.0: 10.0}  # s of wall-clock pacing per real-time repeat
 UML_TIMEOUT = 1800.0  # s for the whole guest
@@ -214,6 +220,22 @@ def run_uml(scenario: str, law: str, steps: int | None, repeats: int) -> dict[st
         return json.loads(out.read_text())
 
 
+def meets(ok: bool) -> str:
+    return "meets" if ok else "MISSES"
+
+
+def print_targets(figures: dict[str, float]) -> None:
+    """The issue-14 targets of the lockstep figures: figure, ratio to sim, target."""
+    sim, bench, quantized = figures["sim"], figures["bench"], figures["sim_quantized"]
+    print(f"  target CAN lockstep >= {LOCKSTEP_TARGET:.0f} steps/s: "
+          f"{meets(bench >= LOCKSTEP_TARGET)} ({bench:.0f}); >= {LOCKSTEP_RATIO_TARGET:g} of sim: "
+          f"{meets(bench / sim >= LOCKSTEP_RATIO_TARGET)} ({bench / sim:.2f})")
+    print(f"  target sim --quantize >= {QUANTIZED_TARGET:.0f} steps/s: "
+          f"{meets(quantized >= QUANTIZED_TARGET)} ({quantized:.0f}); >= "
+          f"{QUANTIZED_RATIO_TARGET:g} of sim: {meets(quantized / sim >= QUANTIZED_RATIO_TARGET)}"
+          f" ({quantized / sim:.2f})")
+
+
 def print_lockstep(title: str, n: int, figures: dict[str, float]) -> None:
     sim = figures["sim"]
     print(f"\n{title} ({n} samples), loop steps/s, ratio to sim")
@@ -248,8 +270,7 @@ def main() -> int:
         lockstep = lockstep_figures(scenario, args.law, n, args.repeats, work)
         results["lockstep_virtual"] = lockstep
         print_lockstep("lockstep, virtual bus", n, lockstep)
-        verdict = "meets" if lockstep["bench"] >= LOCKSTEP_TARGET else "MISSES"
-        print(f"  target >= {LOCKSTEP_TARGET:.0f} steps/s: {verdict}")
+        print_targets(lockstep)
         load_lockstep, frames_lockstep = measured_load(work / "lockstep-virtual.log", n,
                                                        scenario.ts)  # fmt: skip
 
@@ -274,8 +295,12 @@ def main() -> int:
                   f"{figures['missed_commands']:.0f} (medians); runs with a safe stop "
                   f"{figures['safe_stops']:.0f} of {args.realtime_repeats}")
             if rate == 100.0:
-                verdict = "meets" if figures["latency_p99_ms"] < LATENCY_P99_TARGET else "MISSES"
-                print(f"  target latency p99 < {LATENCY_P99_TARGET:g} ms: {verdict}")
+                p50, p99 = figures["latency_p50_ms"], figures["latency_p99_ms"]
+                print(f"  target latency p50 <= {LATENCY_P50_TARGET:g} ms: "
+                      f"{meets(p50 <= LATENCY_P50_TARGET)}; p99 <= {LATENCY_P99_TARGET:g} ms: "
+                      f"{meets(p99 <= LATENCY_P99_TARGET)} (pacing jitter alone p50/p99 "
+                      f"{figures['pacing_jitter_p50_ms']:.3f} / "
+                      f"{figures['pacing_jitter_p99_ms']:.3f} ms)")
                 samples_realtime = result.gateway.samples
                 load_realtime, frames_realtime = measured_load(
                     work / f"realtime-{rate:g}.log", samples_realtime, 1.0 / rate)

@@ -31,6 +31,8 @@ from core.errors import CanloopError
 from core.scenario import Scenario
 
 FALLBACK_SCENARIO = "paper"
+REPLAY_TARGET = 15000.0  # samples/s (issue 14)
+REPLAY_RATIO_TARGET = 0.4  # of canloop sim (issue 14)
 
 
 def load(name: str) -> Scenario:
@@ -81,7 +83,11 @@ def main() -> None:
     print(f"replay (offline, bit-exact): {samples / replay_s:10.0f} samples/s  "
           f"({replay_s:.3f} s, median of {args.repeats})")  # fmt: skip
     print(f"canloop sim (no CAN):        {samples / sim_s:10.0f} samples/s  ({sim_s:.3f} s)")
-    print(f"ratio replay / sim: {sim_s / replay_s:.2f}")
+    rate, ratio = samples / replay_s, sim_s / replay_s
+    print(f"ratio replay / sim: {ratio:.2f}")
+    print(f"target replay >= {REPLAY_TARGET:.0f} samples/s: "
+          f"{'meets' if rate >= REPLAY_TARGET else 'MISSES'}; >= {REPLAY_RATIO_TARGET:g} of sim: "
+          f"{'meets' if ratio >= REPLAY_RATIO_TARGET else 'MISSES'} (issue 14)")
 
 
 if __name__ == "__main__":

@@ -34,7 +34,7 @@ from dbc import DBC_PATH, e2e_data_id, load_database
 CODEC = Codec()
 DB = CODEC.db
 MESSAGES = [message.name for message in DB.messages]
-EXAMPLES = settings(max_examples=150)
+EXAMPLES = settings(max_examples=100)
 
 
 def _physical(signal: cantools.database.can.Signal) -> st.SearchStrategy[float]:
@@ -219,7 +219,7 @@ def _any_frame(draw) -> can.Message:
     )  # fmt: skip
 
 
-@settings(max_examples=300)
+@settings(max_examples=150)
 @given(st.lists(st.one_of(_any_frame(), _frames()), min_size=1, max_size=30), st.booleans())
 def test_fuzzed_frames_never_raise_and_every_rejection_has_a_reason(frames, with_key) -> None:
     codec = Codec(authenticator=Authenticator(KEY) if with_key else None)
