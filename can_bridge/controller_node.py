@@ -6,6 +6,10 @@ are counted by reason and never reach the control law. When the pose and the ref
 sample (same alive counter) are both complete, the law runs once and the command and the
 diagnostics of that sample go out with the same counter.
 
+Authentication: with a keyed codec (``Codec(authenticator=...)``) the node accepts only
+BenchControl frames with a valid authenticator PDU and sends each ControlCommand followed by
+its own, freshness = the index of the sample answered (from BenchControl).
+
 Watchdog: ``check_inputs(now)`` commands a safe stop (mode SAFE_STOP, speed 0, steering held)
 when no complete input sample arrived for more than ``stale_samples`` periods -- in wall-clock
 seconds ``stale_after`` (default ``stale_samples * ts``; a lockstep bench, whose plant may
@@ -19,7 +23,6 @@ from dataclasses import dataclass, field
 
 import can
 
-from can_bridge import e2e
 from can_bridge.codec import (
     Codec,
     ControlMode,
@@ -29,6 +32,7 @@ from can_bridge.codec import (
     Sample,
     SampleAssembler,
     SampleKind,
+    e2e,
 )
 from core.controller import Controller
 from core.types import Command, ReferenceSample, VehiclePose
@@ -74,6 +78,8 @@ class ControllerNode(can.Listener):
         self._last_counter = 0
         self._last_steering = 0.0
         self._last_safe_stop: float | None = None
+        self._bench_index: int | None = None
+        """Sample index of the last RUNNING BenchControl: the SecOC freshness of the answer."""
 
     # --- can.Listener ----------------------------------------------------------------------
 
@@ -92,6 +98,8 @@ class ControllerNode(can.Listener):
             self._reference = sample
         elif sample.kind is SampleKind.BENCH:
             state = sample.value.run_state  # type: ignore[union-attr]
+            if state is RunState.RUNNING:
+                self._bench_index = sample.value.sample_index  # type: ignore[union-attr]
             if state in (RunState.FINISHED, RunState.ABORTED):
                 self.stats.finished = True
             elif state is RunState.RUNNING and self.stats.finished:
@@ -133,8 +141,12 @@ class ControllerNode(can.Listener):
         counter: int,
         timestamp: float,
     ) -> None:
+        command_frame = self.codec.encode_command(command, mode, counter, saturate=True)
+        index = self._bench_index
+        freshness = index if index is not None and index % e2e.COUNTER_MODULUS == counter else 0
         frames = [
-            self.codec.encode_command(command, mode, counter, saturate=True),
+            command_frame,
+            *self.codec.secure(command_frame, freshness),  # SecOC PDU, if the codec has a key
             *self.codec.encode_diagnostics(internals, counter, saturate=True),
         ]
         for frame in frames:

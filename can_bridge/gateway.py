@@ -100,7 +100,8 @@ class PlantGateway(can.Listener):
     # --- sample k out ------------------------------------------------------------------------
 
     def publish(self, k: int, timestamp: float) -> None:
-        """Send the heartbeat, pose and reference frames of sample k."""
+        """Send the heartbeat (with its SecOC authenticator PDU if the codec has a key), pose
+        and reference frames of sample k."""
         c = sample_counter(k)
         truth = self.plant.truth()
         pose_frames = self.codec.encode_pose(self.plant.measurement(), c)
@@ -112,15 +113,16 @@ class PlantGateway(can.Listener):
         self._published = (truth, measured, reference)
         self.commands.pop(c, None)
         self.diagnostics.pop(c, None)
-        for frame in (bench, *pose_frames, *ref_frames):
+        for frame in (bench, *self.codec.secure(bench, k), *pose_frames, *ref_frames):
             frame.timestamp = timestamp
             self.send(frame)
 
     def finish(self, timestamp: float, state: RunState = RunState.FINISHED) -> None:
         """Tell the controller the run is over (it then stops its watchdog and may exit)."""
         frame = self.codec.encode_bench_control(self.stats.samples, state, self.ts)
-        frame.timestamp = timestamp
-        self.send(frame)
+        for out in (frame, *self.codec.secure(frame, self.stats.samples)):
+            out.timestamp = timestamp
+            self.send(out)
 
     # --- answers in --------------------------------------------------------------------------
 

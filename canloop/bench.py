@@ -30,10 +30,12 @@ import can
 import numpy as np
 
 from can_bridge.bus import open_bus, resolve_bus_config
-from can_bridge.codec import RunState
+from can_bridge.codec import Authenticator, Codec, RunState, SecOCKey
+from can_bridge.codec.secoc import KEY_ENV
 from can_bridge.controller_node import ControllerNode, ControllerNodeStats
 from can_bridge.gateway import GatewayStats, PlantGateway
 from can_bridge.recorder import BusRecorder
+from canloop.options import resolve_auth
 from canloop.sim import (
     PlantLike,
     RunResult,
@@ -69,6 +71,13 @@ class BenchOptions:
     spawn_controller: bool = True
     stale_samples: int = 3
     startup_timeout: float = 60.0
+    auth: Literal["on", "off"] | None = None
+    """SecOC authentication of ControlCommand and BenchControl (docs/can.md); None: on for
+    every interface but ``virtual`` (whose recorded golden logs carry no authenticator)."""
+    key_file: Path | None = None
+    """The key (32 hex digits) if on; None: the environment variable CANLOOP_SECOC_KEY."""
+    key: SecOCKey | None = None
+    """A key object (Python API); given, it wins over ``auth``/``key_file``."""
 
 
 @dataclass
@@ -83,6 +92,8 @@ class BenchResult:
     plant_rejections: dict[str, int]
     controller_rejections: dict[str, int] | None
     timing: dict[str, float] = field(default_factory=dict)
+    auth: str = "off"
+    """"on" (SecOC key given) or "off"."""
 
     def summary(self) -> dict[str, object]:
         g = self.gateway
@@ -96,6 +107,7 @@ class BenchResult:
             "plant_safe_stop_at": g.safe_stop_at,
             "plant_safe_stop_reason": g.safe_stop_reason,
             "controller_safe_stop_commands": g.controller_safe_stops,
+            "auth": self.auth,
             "plant_rejections": self.plant_rejections,
             "plant_listener_errors": g.listener_errors,
             "timing": self.timing,
@@ -159,9 +171,15 @@ def _controller_argv(
     return argv
 
 
-def _start_controller_process(argv: list[str], timeout: float) -> subprocess.Popen[str]:
+def _start_controller_process(argv: list[str], timeout: float,
+                              key: SecOCKey | None = None) -> subprocess.Popen[str]:  # fmt: skip
+    """Start ``canloop controller``; the SecOC key goes through its environment, never argv."""
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    if key is not None:
+        env[KEY_ENV] = key.value.hex()
+        argv = [*argv, "--auth", "on"]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})  # fmt: skip
+                            env=env)  # fmt: skip
     assert proc.stdout is not None
     ready: list[str] = []
     reader = threading.Thread(target=lambda: ready.append(proc.stdout.readline()), daemon=True)
@@ -196,6 +214,12 @@ def run_bench(
         scenario, law, gains, options, params
     )
     interface, channel = resolve_bus_config(bench.interface, bench.channel)
+    key = bench.key if bench.key is not None else resolve_auth(
+        bench.auth, bench.key_file, default_on=interface != "virtual")  # fmt: skip
+
+    def node_codec() -> Codec:
+        """Each node its own codec: keyed (own freshness state) if authentication is on."""
+        return Codec(authenticator=None if key is None else Authenticator(key))
     # The controller's input watchdog, in wall-clock seconds: stale_samples periods in real
     # time; in lockstep the plant may take up to its own timeout per sample.
     period = bench.period or ts
@@ -227,18 +251,19 @@ def run_bench(
         if separate and bench.spawn_controller:
             argv = _controller_argv(law, interface, channel, ts, wheelbase_of(params),
                                     merged_gains, merged_options, stale_after)  # fmt: skip
-            proc = _start_controller_process(argv, bench.startup_timeout)
+            proc = _start_controller_process(argv, bench.startup_timeout, key)
         elif not separate:
             ctrl_bus = open_bus(interface, channel)
             buses.append(ctrl_bus)
             realtime = bench.mode == "realtime"
-            node = ControllerNode(controller, ctrl_bus.send, ts, stale_after=stale_after,
+            node = ControllerNode(controller, ctrl_bus.send, ts, codec=node_codec(),
+                                  stale_after=stale_after,
                                   clock=time.perf_counter if realtime else None)  # fmt: skip
             if realtime:
                 worker = threading.Thread(target=serve, daemon=True,
                                           args=(ctrl_bus, node, stop, time.perf_counter))
                 worker.start()
-        gateway = PlantGateway(plant, reference, ts, plant_bus.send, log,
+        gateway = PlantGateway(plant, reference, ts, plant_bus.send, log, codec=node_codec(),
                                stale_samples=bench.stale_samples)  # fmt: skip
         with BusRecorder(bench.log_path, record_bus) as recorder:
             try:
@@ -284,6 +309,7 @@ def run_bench(
         channel=channel, gateway=gateway.stats, controller=node.stats if node else None,
         plant_rejections=gateway.codec.rejections.as_dict(),
         controller_rejections=node.codec.rejections.as_dict() if node else None, timing=timing,
+        auth="off" if key is None else "on",
     )  # fmt: skip
     raise_if_failed(failure, result, run.meta, log.rows)
     return result

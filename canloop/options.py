@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from pathlib import Path
 
 from core.errors import CanloopError
 
@@ -47,3 +48,32 @@ def numeric(values: dict[str, Value], what: str) -> dict[str, float]:
             raise CanloopError(f"{what} {name} must be a number, got {value!r}")
         out[name] = float(value)
     return out
+
+
+# --- SecOC authentication (--auth / --key-file) ---------------------------------------------
+
+
+def add_auth_arguments(parser, default_help: str) -> None:
+    """``--auth on|off`` and ``--key-file`` (the key: 32 hex digits; else $CANLOOP_SECOC_KEY)."""
+    parser.add_argument("--auth", choices=("on", "off"),
+                        help=f"SecOC authentication of commands and BenchControl ({default_help})")
+    parser.add_argument("--key-file", type=Path, metavar="PATH",
+                        help="SecOC key file, 32 hex digits (default: $CANLOOP_SECOC_KEY)")
+
+
+def resolve_auth(auth: str | None, key_file: Path | None, default_on: bool):
+    """The SecOC key if authentication is on (``auth``, else ``default_on``), else None.
+
+    A missing or bad key is a one-line CanloopError naming its source, never the key.
+    """
+    from can_bridge.codec import SecOCKeyError, load_key
+
+    on = default_on if auth is None else auth == "on"
+    if not on:
+        if key_file is not None and auth == "off":
+            raise CanloopError("--key-file given with --auth off")
+        return None
+    try:
+        return load_key(key_file)
+    except SecOCKeyError as error:
+        raise CanloopError(f"--auth on: {error}") from None

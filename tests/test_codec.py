@@ -11,7 +11,6 @@ from cantools.autosar import compute_profile2_crc
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from can_bridge import e2e
 from can_bridge.codec import (
     ORIENTATION_FIELDS,
     SIGNAL_MAP,
@@ -26,6 +25,7 @@ from can_bridge.codec import (
     RunState,
     SampleAssembler,
     SampleKind,
+    e2e,
     sample_counter,
 )
 from core.types import Command, ReferenceSample, VehiclePose

@@ -11,7 +11,6 @@ from pathlib import Path
 import cantools
 import pytest
 
-from can_bridge import e2e
 from can_bridge.codec import (
     COUNTER_SUFFIX,
     CRC_SUFFIX,
@@ -21,6 +20,7 @@ from can_bridge.codec import (
     ControlMode,
     DiagnosticStatus,
     RunState,
+    e2e,
 )
 from core.errors import CanloopError
 from dbc import DBC_PATH, e2e_data_id, load_database, markdown_message_table

@@ -4,6 +4,8 @@ Reads pose/reference frames, runs the law once per complete sample, writes comma
 diagnostics frames; commands a safe stop when its inputs are stale (no sample for more than
 --stale-after seconds, default 3 Ts). Prints ``ready`` once the bus is open; exits when the
 plant announces the end of the run (BenchControl FINISHED/ABORTED), or on SIGINT/SIGTERM.
+With ``--auth on`` (the default: this command runs on real buses only) it accepts only
+authenticated BenchControl frames and authenticates its commands (SecOC, docs/can.md).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import argparse
 import json
 import time
 
-from canloop.options import numeric, parse_assignments
+from canloop.options import add_auth_arguments, numeric, parse_assignments, resolve_auth
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
 
@@ -29,11 +31,13 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--option", action="append", metavar="NAME=VALUE")
     parser.add_argument("--stale-after", type=float,
                         help="input watchdog [s] (default 3 Ts; `canloop run` sets it)")
+    add_auth_arguments(parser, "default: on for socketcan and other real buses")
     parser.set_defaults(func=_main)
 
 
 def _main(args: argparse.Namespace) -> int:
     from can_bridge.bus import open_bus, resolve_bus_config
+    from can_bridge.codec import Authenticator, Codec
     from can_bridge.controller_node import ControllerNode
     from canloop.bench import serve
     from controllers.registry import make_controller
@@ -50,11 +54,13 @@ def _main(args: argparse.Namespace) -> int:
     interface, channel = resolve_bus_config(args.interface, args.channel)
     if interface == "virtual":
         raise CanloopError("the virtual interface is in-process only; use `canloop run`")
+    key = resolve_auth(args.auth, args.key_file, default_on=True)
+    codec = Codec(authenticator=None if key is None else Authenticator(key))
     bus = open_bus(interface, channel)
     if args.stale_after is not None and args.stale_after <= 0:
         raise CanloopError("--stale-after must be positive")
-    node = ControllerNode(controller, bus.send, args.ts, stale_after=args.stale_after,
-                          clock=time.monotonic)  # fmt: skip
+    node = ControllerNode(controller, bus.send, args.ts, codec=codec,
+                          stale_after=args.stale_after, clock=time.monotonic)  # fmt: skip
     interrupted = False
     try:
         with deferred_interrupts():

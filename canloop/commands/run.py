@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from canloop.commands.sim import add_run_arguments, overrides
+from canloop.options import add_auth_arguments
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
 
@@ -26,6 +27,7 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=float, default=1.0,
                         help="lockstep: seconds to wait for the controller's answer")
     parser.add_argument("--log", type=Path, help="bus log (.log candump [default], .blf, .asc)")
+    add_auth_arguments(parser, "default: on for socketcan and other real buses, off for virtual")
     parser.add_argument("-o", "--out", type=Path, help="run folder (default runs/<stamp>-...)")
 
 
@@ -58,7 +60,7 @@ def run_bench_command(args: argparse.Namespace) -> int:
         log_path=args.log or folder / "bus.log", timeout=args.timeout,
         period=1.0 / args.rate if args.rate else None,
         separate_process=None if args.spawn_controller else True,
-        spawn_controller=args.spawn_controller,
+        spawn_controller=args.spawn_controller, auth=args.auth, key_file=args.key_file,
     )  # fmt: skip
     with deferred_interrupts():
         try:
@@ -89,7 +91,7 @@ def _print_summary(summary: dict[str, object]) -> None:
     print(f"bus: {summary['interface']} {summary['channel']}, {summary['frames_logged']} frames "
           f"logged to {summary['bus_log']}")
     print(f"samples {summary['samples']}, missed commands {summary['missed_commands']}, "
-          f"rejected frames at the plant {rejected or 0}")
+          f"rejected frames at the plant {rejected or 0}, authentication {summary['auth']}")
     if summary["plant_safe_stop_at"] is not None:
         print(f"PLANT SAFE STOP at t = {summary['plant_safe_stop_at']:.1f} s: "
               f"{summary['plant_safe_stop_reason']}")
