@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import can
 
 from can_bridge.codec import (
+    Authenticator,
     BenchState,
     Codec,
     CommandSample,
@@ -208,21 +209,24 @@ def sample_table(frames: Iterable[can.Message], codec: Codec | None = None) -> S
     )  # fmt: skip
 
 
-def replayed_table(frames: Iterable[can.Message]) -> SampleTable:
+def replayed_table(frames: Iterable[can.Message],
+                   authenticator: Authenticator | None = None) -> SampleTable:  # fmt: skip
     """``sample_table`` of a replayed log: alive-counter gaps accepted (any step but 0).
 
     The replaying controller decided for itself which samples it could answer; a sample it
     could not answer leaves a gap in its answers' counters, which must not also reject the
     next answer (the recorded log keeps the strict check: that is what the plant saw).
+    ``authenticator``: verify the SecOC PDUs too (the replay's own key).
     """
-    return sample_table(frames, Codec(max_delta_counter=REPLAYED_MAX_DELTA))
+    codec = Codec(max_delta_counter=REPLAYED_MAX_DELTA, authenticator=authenticator)
+    return sample_table(frames, codec)
 
 
 def answer_frame_ids(codec: Codec) -> frozenset[int]:
-    """Frame ids the controller sends (ControlCommand and the diagnostics)."""
-    return frozenset(
-        codec.message(name).frame_id for kind in ANSWER_KINDS for name in codec.messages_of(kind)
-    )
+    """Frame ids the controller sends (ControlCommand, its authenticator PDU, diagnostics)."""
+    names = [name for kind in ANSWER_KINDS for name in codec.messages_of(kind)]
+    pdus = [codec.secured[name].pdu.name for name in names if name in codec.secured]
+    return frozenset(codec.message(name).frame_id for name in [*names, *pdus])
 
 
 def plant_side(frames: Iterable[can.Message], codec: Codec | None = None) -> list[can.Message]:

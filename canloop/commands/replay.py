@@ -16,9 +16,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 from pathlib import Path
 
-from canloop.options import numeric, parse_assignments
+from canloop.options import add_auth_arguments, numeric, parse_assignments, resolve_auth
 from core.errors import CanloopError
 from core.interrupts import terminate_as_interrupt
 
@@ -49,6 +50,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="timed replay onto a live bus, e.g. socketcan:vcan0")
     parser.add_argument("--speed", type=float, default=1.0,
                         help="--onto: play this many times faster than recorded")
+    add_auth_arguments(parser, "default: on if --key-file or $CANLOOP_SECOC_KEY is given")
     parser.add_argument("--allow", action="append", default=[], metavar="REASON",
                         help="a defect reason that does not fail the replay (repeatable)")
     parser.set_defaults(func=_main)  # fmt: skip
@@ -119,6 +121,22 @@ def _tolerances(items: list[str] | None) -> dict[str, float] | None:
     return numeric(parse_assignments([i for i in items if i], "tolerance"), "tolerance")
 
 
+def _authentication(codec, keyed: bool) -> str:
+    """What the replay says about SecOC, from the codec that read the recorded log."""
+    pdus = [layout.pdu.name for layout in codec.secured.values()]
+    secured = list(codec.secured)
+    if keyed:
+        failed = {r: codec.rejections.as_dict()[r] for r in ("mac", "freshness",
+                                                               "unauthenticated")}  # fmt: skip
+        verified = sum(codec.accepted[name] for name in secured)
+        bad = ", ".join(f"{k} {v}" for k, v in failed.items() if v) or "none rejected"
+        return f"verified with the key ({verified} secured frames verified; {bad})"
+    seen = sum(codec.skipped[name] for name in pdus)
+    if seen:
+        return f"not verified (no key; {seen} authenticator PDUs in the log)"
+    return "not verified (the log carries no authenticator PDUs)"
+
+
 def _bus_spec(text: str) -> tuple[str, str]:
     interface, sep, channel = text.partition(":")
     if not sep or not interface or not channel:
@@ -130,7 +148,8 @@ def _bus_spec(text: str) -> tuple[str, str]:
 
 def _main(args: argparse.Namespace) -> int:
     from can_bridge.bus import open_bus, resolve_bus_config
-    from can_bridge.codec import Codec
+    from can_bridge.codec import Authenticator, Codec
+    from can_bridge.codec.secoc import KEY_ENV
     from can_bridge.logs import read_log
     from can_bridge.sample_table import replayed_table, sample_table
     from canloop.replay.compare import compare_tables, resolve_tolerances
@@ -149,6 +168,9 @@ def _main(args: argparse.Namespace) -> int:
     if args.report is not None and args.report.suffix.lower() not in (".md", ".json"):
         raise CanloopError(f"--report {args.report}: use a .md or .json file name")
     codec = Codec()
+    key = resolve_auth(args.auth, args.key_file,
+                       default_on=args.key_file is not None or KEY_ENV in os.environ)  # fmt: skip
+    authenticator = None if key is None else Authenticator(key)
     try:
         tolerances = _tolerances(args.tolerance)
         if tolerances is not None:
@@ -156,7 +178,9 @@ def _main(args: argparse.Namespace) -> int:
     except ValueError as error:
         raise CanloopError(str(error)) from None
     log = read_log(args.log)
-    recorded = sample_table(log.frames)
+    recorded_codec = Codec(authenticator=authenticator)
+    recorded = sample_table(log.frames, recorded_codec)
+    authentication = _authentication(recorded_codec, key is not None)
     target, controller_errors = "offline", []
     with terminate_as_interrupt():
         if args.onto is None:
@@ -166,7 +190,8 @@ def _main(args: argparse.Namespace) -> int:
                                              gains=config["gains"], options=config["options"])
             except (ValueError, TypeError) as error:
                 raise CanloopError(f"controller ({config['source']}): {error}") from None
-            offline = replay_offline(log.frames, controller, config["ts"])
+            offline = replay_offline(log.frames, controller, config["ts"],
+                                     None if key is None else Authenticator(key))  # fmt: skip
             replayed_frames, controller_errors = offline.frames, offline.controller_errors
         else:
             interface, channel = resolve_bus_config(*_bus_spec(args.onto))
@@ -182,12 +207,12 @@ def _main(args: argparse.Namespace) -> int:
                     capture.shutdown()
             finally:
                 player.shutdown()  # fmt: skip
-    replayed = replayed_table(replayed_frames)
+    replayed = replayed_table(replayed_frames, None if key is None else Authenticator(key))
     result = ReplayResult(
         log=log, recorded=recorded, replayed=replayed,
         comparison=compare_tables(recorded, replayed, tolerances, codec),
         config=config, ts=float(config["ts"]), what_if=what_if, target=target,
-        controller_errors=controller_errors,
+        controller_errors=controller_errors, authentication=authentication,
     )  # fmt: skip
     allowed = DEFAULT_ALLOWED | set(args.allow)
     print("\n".join(summary_lines(result, allowed)))

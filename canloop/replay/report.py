@@ -59,6 +59,8 @@ class ReplayResult:
     what_if: bool = False
     target: str = "offline"
     controller_errors: list[str] = field(default_factory=list)
+    authentication: str = "not verified (no key)"
+    """SecOC: "verified with the key" (and what was found) or "not verified (...)"."""
 
     def defects(self) -> Counter[str]:
         """Every defect by reason: reading, the recorded log, replay-only, the comparison."""
@@ -136,6 +138,7 @@ def summary_lines(result: ReplayResult, allowed: Iterable[str] = DEFAULT_ALLOWED
         f"{counts[Outcome.NO_RECORDED_COMMAND]}, not replayed {counts[Outcome.NOT_REPLAYED]}, "
         f"no answer {counts[Outcome.NO_ANSWER]}",
         f"frames {result.recorded.frames} read, {result.recorded.accepted} accepted",
+        f"authentication: {result.authentication}",
     ]
     first = c.first_divergence
     if first is not None:
@@ -201,6 +204,7 @@ def report_data(result: ReplayResult, allowed: Iterable[str] = DEFAULT_ALLOWED) 
         "log": str(result.log.path),
         "target": result.target,
         "controller": result.config,
+        "authentication": result.authentication,
         "comparison": c.mode,
         "exit_code": result.exit_code(allowed),
         "counts": {o.value: c.counts[o] for o in Outcome} | {"samples": len(c.samples),
@@ -230,6 +234,7 @@ def _markdown(result: ReplayResult, plot: Path | None, allowed: Iterable[str]) -
     lines = [f"# Replay of `{data['log']}`", "",
              f"- target: {data['target']}; controller: `{json.dumps(data['controller'])}`",
              f"- comparison: {data['comparison']}; exit code {data['exit_code']}",
+             f"- authentication: {data['authentication']}",
              "- counts: " + ", ".join(f"{k} {v}" for k, v in data["counts"].items()),
              f"- first divergence: {data['first_divergence'] or 'none'}",
              "- defects: " + _counts_text(data["defects"]), ""]  # fmt: skip
