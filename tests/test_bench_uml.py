@@ -25,7 +25,16 @@ import uml_bench_checks as guest_checks
 from uml_support import require_uml
 
 from can_bridge import uml
-from can_bridge.codec import Codec, ControlMode, Decoded, DiagnosticStatus, RunState, SampleKind
+from can_bridge.codec import (
+    Authenticator,
+    Codec,
+    ControlMode,
+    Decoded,
+    DiagnosticStatus,
+    RunState,
+    SampleKind,
+    SecOCKey,
+)
 from core.runlog import read_signals
 from dbc import DBC_PATH, load_database
 from fmu.variables import BY_NAME
@@ -154,6 +163,26 @@ def test_lockstep_run_over_vcan0_is_clean(guest: dict[str, dict], law: str) -> N
     assert summary["plant_listener_errors"] == []
     assert summary["frames_logged"] == guest_checks.STEPS * FRAMES_PER_SAMPLE + 1
     assert run_json(Path(check["folder"]) / "can")["completed"] is True
+
+
+@pytest.mark.uml
+def test_lockstep_over_vcan0_is_authenticated_by_default(guest: dict[str, dict]) -> None:
+    """SecOC is on by default on socketcan: every command and heartbeat carries its
+    authenticator PDU, both processes verify them, and the log verifies with the key."""
+    check = section(guest, "lockstep_auth")
+    assert check["returncode"] == 0, check["stderr"]
+    folder = Path(check["folder"])
+    summary = bench_json(folder)
+    assert summary["auth"] == "on" and summary["missed_commands"] == 0
+    assert not any(summary["plant_rejections"].values())
+    steps = guest_checks.AUTH_STEPS
+    assert summary["frames_logged"] == steps * (FRAMES_PER_SAMPLE + 2) + 2
+    key = SecOCKey(bytes.fromhex(guest_checks.AUTH_KEY_HEX))
+    verifier = Codec(authenticator=Authenticator(key))
+    results = [verifier.decode(frame) for frame in can.LogReader(folder / "bus.log")]
+    assert verifier.rejections.total() == 0
+    assert sum(isinstance(r, Decoded) and r.message_name == "ControlCommand"
+               for r in results) == steps  # fmt: skip
 
 
 @pytest.mark.uml

@@ -39,7 +39,8 @@ def controller_argv(golden: Path, extra: list[str]) -> list[str]:
     """`canloop controller` with the recording's law, Ts, wheelbase, gains and options."""
     run = json.loads((golden / "run.json").read_text())
     argv = [sys.executable, "-m", "canloop", "controller", "--law", run["law"],
-            "--interface", "socketcan", "--channel", "vcan0", "--ts", repr(run["ts"]),
+            "--interface", "socketcan", "--channel", "vcan0", "--auth", "off",
+            "--ts", repr(run["ts"]),
             "--wheelbase", repr(wheelbase_of(run["plant_parameters"]))]  # fmt: skip
     argv += [a for name, value in run["gains"].items() for a in ("--gain", f"{name}={value!r}")]
     argv += [a for name, value in run["controller_options"].items()

@@ -62,7 +62,8 @@ def canloop(*args: str) -> list[str]:
 
 def bench_args(law: str, steps: int, out: Path) -> list[str]:
     return ["--scenario", SCENARIO, "--law", law, "--steps", str(steps), "--no-plots",
-            "--interface", "socketcan", "--channel", CHANNEL, "-o", str(out)]  # fmt: skip
+            "--interface", "socketcan", "--channel", CHANNEL, "--auth", "off",
+            "-o", str(out)]  # fmt: skip
 
 
 def completed(proc: subprocess.CompletedProcess[str] | subprocess.Popen[str],
@@ -117,6 +118,21 @@ def check_lockstep(law: str, work: Path) -> dict[str, object]:
             "candump_exited_by_itself": dump_complete}  # fmt: skip
 
 
+AUTH_STEPS = 30
+AUTH_KEY_HEX = "000102030405060708090a0b0c0d0e0f"
+
+
+def check_lockstep_auth(work: Path) -> dict[str, object]:
+    """`canloop run` over vcan0 with the default authentication (on for socketcan), the key
+    from the environment; the controller process gets it from the bench."""
+    folder = work / "lockstep-auth"
+    args = [a for a in bench_args("lyapunov", AUTH_STEPS, folder) if a not in ("--auth", "off")]
+    env = {**os.environ, "CANLOOP_SECOC_KEY": AUTH_KEY_HEX}
+    run = subprocess.run(canloop("run", *args), capture_output=True, text=True, env=env,
+                         timeout=PROCESS_TIMEOUT)  # fmt: skip
+    return {**completed(run, run.stdout, run.stderr), "folder": str(folder)}
+
+
 def check_canplayer(work: Path) -> dict[str, object]:
     """Replay the smc run's bench log; decode every received frame with a fresh codec."""
     from can_bridge.codec import Codec, Rejection
@@ -150,7 +166,7 @@ def check_realtime(work: Path, rate: float) -> dict[str, object]:
 
 def start_controller(law: str) -> subprocess.Popen[str]:
     proc = subprocess.Popen(canloop("controller", "--law", law, "--interface", "socketcan",
-                                    "--channel", CHANNEL),
+                                    "--channel", CHANNEL, "--auth", "off"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     assert proc.stdout is not None
     line = proc.stdout.readline()  # blocks until "ready" or the process dies
@@ -237,6 +253,7 @@ def main() -> int:
     checks: dict[str, Callable[[], dict[str, object]]] = {
         **{f"lockstep_{law}": (lambda law=law: check_lockstep(law, work)) for law in LAWS},
         "canplayer": lambda: check_canplayer(work),
+        "lockstep_auth": lambda: check_lockstep_auth(work),
         **{f"realtime_{rate:g}": (lambda rate=rate: check_realtime(work, rate))
            for rate in REALTIME_RUNS},
         "plant_watchdog": lambda: check_plant_watchdog(work),
