@@ -177,7 +177,7 @@ def _start_controller_process(argv: list[str], timeout: float,
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     if key is not None:
         env[KEY_ENV] = key.value.hex()
-        argv = [*argv, "--auth", "on"]
+    argv = [*argv, "--auth", "off" if key is None else "on"]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env)  # fmt: skip
     assert proc.stdout is not None
