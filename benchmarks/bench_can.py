@@ -40,6 +40,7 @@ from pathlib import Path
 import can
 
 from can_bridge.busload import bus_load, frame_bits
+from can_bridge.codec import Codec
 from canloop.bench import BenchOptions, BenchResult, percentiles_ms, run_bench
 from canloop.bench import _sleep_until as sleep_until  # the bench's own pacing
 from canloop.scenarios import load_scenario
@@ -182,10 +183,14 @@ def realtime_figures(scenario: Scenario, law: str, rate: float, repeats: int,
 
 
 def declared_load(rate: float) -> float:
-    """Share of the bus the DBC declares: every message at its cycle time, scaled to rate."""
+    """Share of the bus the DBC declares: every message at its cycle time, scaled to rate --
+    without the SecOC authenticator PDUs, which a run sends only with --auth on (these
+    virtual-bus runs have it off)."""
     db = load_database()
+    pdus = {layout.pdu.name for layout in Codec(db).secured.values()}
     scale = (1000.0 / rate) / 100.0  # the DBC's cycle times are for Ts = 100 ms
-    bits_per_s = sum(frame_bits(m.length) / (m.cycle_time * scale / 1000.0) for m in db.messages)
+    bits_per_s = sum(frame_bits(m.length) / (m.cycle_time * scale / 1000.0)
+                     for m in db.messages if m.name not in pdus)  # fmt: skip
     return bits_per_s / BITRATE
 
 
