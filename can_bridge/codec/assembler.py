@@ -27,26 +27,31 @@ class SampleAssembler:
 
     def __init__(self, codec: Codec) -> None:
         self._codec = codec
-        self._sizes = {kind: len(codec.messages_of(kind)) for kind in SampleKind}
+        self._kinds = {name: (kind, len(codec.messages_of(kind))) for kind in SampleKind
+                       for name in codec.messages_of(kind)}  # fmt: skip
         self._pending: dict[SampleKind, _Pending] = {}
         self.incomplete: Counter[SampleKind] = Counter()
         self.completed: Counter[SampleKind] = Counter()
 
     def add(self, decoded: Decoded) -> Sample | None:
         """Feed one accepted frame; return the sample it completes, else None."""
-        kind = self._codec.kind_of(decoded.message_name)
-        if kind is None:
-            raise ValueError(f"message {decoded.message_name} belongs to no sample kind")
+        name = decoded.message_name
+        entry = self._kinds.get(name)
+        if entry is None:
+            raise ValueError(f"message {name} belongs to no sample kind")
+        kind, size = entry
         pending = self._pending.get(kind)
-        if pending is not None and (
-            pending.counter != decoded.counter or decoded.message_name in pending.frames
-        ):
+        if pending is not None and (pending.counter != decoded.counter or name in pending.frames):
             self.incomplete[kind] += 1
             pending = None
         if pending is None:
+            if size == 1:  # a one-frame sample: complete at once
+                self.completed[kind] += 1
+                value = self._codec.sample_value(kind, {name: decoded.signals})
+                return Sample(kind, decoded.counter, value, decoded.timestamp)
             pending = self._pending[kind] = _Pending(decoded.counter)
-        pending.frames[decoded.message_name] = decoded
-        if len(pending.frames) < self._sizes[kind]:
+        pending.frames[name] = decoded
+        if len(pending.frames) < size:
             return None
         del self._pending[kind]
         self.completed[kind] += 1

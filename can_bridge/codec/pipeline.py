@@ -195,7 +195,10 @@ class Codec:
         self._auth_by_id = {layout.pdu.frame_id: layout for layout in self.secured.values()}
         self._secured_ids = {self._by_name[name].frame_id: layout
                              for name, layout in self.secured.items()}  # fmt: skip
-        self._secoc_ids = frozenset(self._auth_by_id) | frozenset(self._secured_ids)
+        self._secoc_ids = frozenset(self._auth_by_id) | (
+            frozenset(self._secured_ids) if authenticator is not None else frozenset())
+        """Frames the SecOC step must see: every authenticator PDU; the secured frames only
+        with a key (without one they decode like any other). The key is fixed at creation."""
         self.authenticator = authenticator
         self._held: dict[int, tuple[bytes, int, dict[str, float], can.Message]] = {}
         self.tracker = e2e.CounterTracker(max_delta_counter, sync_frames)
