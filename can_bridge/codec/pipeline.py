@@ -82,6 +82,48 @@ def _compile(db: Database) -> dict[str, CompiledMessage]:
     return compiled
 
 
+class _Static:
+    """Everything a Codec derives from its database alone, built (and code generated) once
+    per database and shared by every Codec of it."""
+
+    def __init__(self, db: Database) -> None:
+        self.by_name = _compile(db)
+        self.by_id = {spec.frame_id: spec for spec in self.by_name.values()}
+        self.kind_of: dict[str, SampleKind] = {}
+        self.messages_of: dict[SampleKind, tuple[str, ...]] = {}
+        for kind, fields in SIGNAL_MAP.items():
+            for message_name, signal_name in fields.values():
+                spec = self.by_name.get(message_name)
+                if spec is None or signal_name not in spec.data_signals:
+                    raise ValueError(f"DBC lacks signal {message_name}.{signal_name} ({kind})")
+                self.kind_of[message_name] = kind
+            self.messages_of[kind] = tuple(dict.fromkeys(m for m, _ in fields.values()))
+        self.plans = {
+            kind: tuple(_MessagePlan(kind, self.by_name[name]) for name in names)
+            for kind, names in self.messages_of.items()
+        }
+        self.kinds = {kind: KindCodec(kind, tuple(plan.compiled for plan in self.plans[kind]))
+                      for kind in SIGNAL_MAP}  # fmt: skip
+        self.field_of = {
+            kind: tuple(
+                (field, plan_index, plan.compiled.data_signals.index(signal))
+                for field, (message, signal) in SIGNAL_MAP[kind].items()
+                for plan_index, plan in enumerate(self.plans[kind])
+                if plan.compiled.name == message
+            )
+            for kind in SIGNAL_MAP
+        }
+        self.secured = secured_layouts(db, self.by_name)
+        self.auth_by_id = {layout.pdu.frame_id: layout for layout in self.secured.values()}
+        self.secured_ids = {self.by_name[name].frame_id: layout
+                            for name, layout in self.secured.items()}  # fmt: skip
+
+
+@lru_cache(maxsize=8)
+def _static(db: Database) -> _Static:
+    return _Static(db)
+
+
 def _finite(name: str, value: float) -> float:
     """``value`` if it is a finite real number, else ValueError naming ``name``."""
     try:
@@ -164,37 +206,13 @@ class Codec:
         authenticator: Authenticator | None = None,
     ) -> None:
         self.db = db if db is not None else _project_database()
-        self._by_name = _compile(self.db)
-        self._by_id = {spec.frame_id: spec for spec in self._by_name.values()}
-        self._kind_of: dict[str, SampleKind] = {}
-        self._messages_of: dict[SampleKind, tuple[str, ...]] = {}
-        for kind, fields in SIGNAL_MAP.items():
-            for message_name, signal_name in fields.values():
-                spec = self._by_name.get(message_name)
-                if spec is None or signal_name not in spec.data_signals:
-                    raise ValueError(f"DBC lacks signal {message_name}.{signal_name} ({kind})")
-                self._kind_of[message_name] = kind
-            self._messages_of[kind] = tuple(dict.fromkeys(m for m, _ in fields.values()))
-        self._plans = {
-            kind: tuple(_MessagePlan(kind, self._by_name[name]) for name in names)
-            for kind, names in self._messages_of.items()
-        }
-        self._kinds = {kind: KindCodec(kind, tuple(plan.compiled for plan in self._plans[kind]))
-                       for kind in SIGNAL_MAP}  # fmt: skip
-        self._field_of = {
-            kind: tuple(
-                (field, plan_index, plan.compiled.data_signals.index(signal))
-                for field, (message, signal) in SIGNAL_MAP[kind].items()
-                for plan_index, plan in enumerate(self._plans[kind])
-                if plan.compiled.name == message
-            )
-            for kind in SIGNAL_MAP
-        }
-        self.secured: dict[str, SecuredLayout] = secured_layouts(self.db, self._by_name)
+        static = _static(self.db)
+        self._by_name, self._by_id = static.by_name, static.by_id
+        self._kind_of, self._messages_of = static.kind_of, static.messages_of
+        self._plans, self._kinds, self._field_of = static.plans, static.kinds, static.field_of
+        self.secured: dict[str, SecuredLayout] = static.secured
         """Secured message name -> its authenticator PDU layout (from the DBC)."""
-        self._auth_by_id = {layout.pdu.frame_id: layout for layout in self.secured.values()}
-        self._secured_ids = {self._by_name[name].frame_id: layout
-                             for name, layout in self.secured.items()}  # fmt: skip
+        self._auth_by_id, self._secured_ids = static.auth_by_id, static.secured_ids
         self._secoc_ids = frozenset(self._auth_by_id) | (
             frozenset(self._secured_ids) if authenticator is not None else frozenset())
         """Frames the SecOC step must see: every authenticator PDU; the secured frames only
