@@ -5,8 +5,9 @@ and the compiled messages into straight-line functions for one sample kind:
 
 - ``encode(obj, counter)`` -> frames, ``quantize(obj)`` -> the domain value a receiver decodes;
   both with a ``saturate`` twin. They take the fast road only for plain finite floats/ints
-  (integral fields: ints) and raise ``Irregular`` for anything else, on which the caller runs
-  the general path (``pipeline``), which gives the same result or the same error message;
+  (integral fields: ints or integral floats) and raise ``Irregular`` for anything else, on
+  which the caller runs the general path (``pipeline``), which gives the same result or the
+  same error message;
 - ``from_signals(by_message)`` / ``from_values(*rows)``: the domain value from decoded signal
   dicts (``Decoded.signals``) or value tuples (``CompiledMessage.unpack``).
 """
@@ -110,8 +111,10 @@ class KindCodec:
             layout = self.messages[index].data_layouts[signal_index]
             low, high = self.messages[index].limits[layout.name]
             lines.append(f"    a{n} = {self._read(field)}")
-            if (self.kind, field) in INTEGER_FIELDS:
-                lines.append(f"    if a{n}.__class__ is not int: raise _Irregular")
+            if (self.kind, field) in INTEGER_FIELDS:  # an integral float becomes its int
+                lines.append(f"    if a{n}.__class__ is float and a{n} - a{n} == 0.0 "
+                             f"and a{n} == int(a{n}): a{n} = int(a{n})")
+                lines.append(f"    elif a{n}.__class__ is not int: raise _Irregular")
             else:
                 lines.append(f"    if not ((a{n}.__class__ is float and a{n} - a{n} == 0.0) "
                              f"or a{n}.__class__ is int): raise _Irregular")  # fmt: skip
