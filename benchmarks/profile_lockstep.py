@@ -2,7 +2,8 @@
 
     python benchmarks/profile_lockstep.py [--scenario paper] [--law smc] [--auth]
 
-Own time (cProfile's tottime) of every function, summed by the file it is in: the codec
+Own time (cProfile's tottime) of every function, summed by the file it is in (a builtin's
+time goes to the files that call it): the codec
 (can_bridge/codec/), the nodes (gateway, controller node), the virtual bus and python-can's
 queues/locks/copies, the recorder (python-can's log writer), the control law, the plant
 (fmpy + FMU), the bench driver and the rest. The profiler slows everything down by a similar
@@ -42,7 +43,7 @@ def layer_of(filename: str) -> str:
     for name, markers in LAYERS:
         if any(marker in filename for marker in markers):
             return name
-    return "other (builtins, numpy, logging of the run)"
+    return "other (numpy, the run's signal log, start-up)"
 
 
 def main() -> int:
@@ -62,7 +63,12 @@ def main() -> int:
         profile.disable()
     stats = pstats.Stats(profile)
     totals: dict[str, float] = {}
-    for (filename, _, _), (_, _, own, _, _) in stats.stats.items():  # type: ignore[attr-defined]
+    for (filename, _, _), (_, _, own, _, callers) in stats.stats.items():  # type: ignore
+        if filename == "~" and callers:  # a builtin: its time goes to the layers calling it
+            for (caller_file, _, _), (_, _, caller_own, _) in callers.items():
+                layer = layer_of(caller_file)
+                totals[layer] = totals.get(layer, 0.0) + caller_own
+            continue
         layer = layer_of(filename)
         totals[layer] = totals.get(layer, 0.0) + own
     total = sum(totals.values())
