@@ -7,20 +7,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from data_support import AUTHORS_FILE_NAME, require_shared_file
 
 from core.planner import plan_reference
 from core.reference import ReferenceTrajectory, wrap_angle
 from core.reference_io import read_authors_file, read_reference_csv, write_reference_csv
 
-REPO = Path(__file__).resolve().parents[1]
-AUTHORS_FILE_CANDIDATES = (
-    Path("/work/shared/data/planner_references_100ms.txt"),
-    REPO.parent / "shared" / "data" / "planner_references_100ms.txt",
-)
-AUTHORS_FILE = next((p for p in AUTHORS_FILE_CANDIDATES if p.is_file()), None)
-needs_authors_file = pytest.mark.skipif(
-    AUTHORS_FILE is None, reason="shared/data/planner_references_100ms.txt is absent"
-)
+
+@pytest.fixture
+def authors_file() -> Path:
+    """The authors' planner file from the shared data (tests/data_support.py)."""
+    return require_shared_file(AUTHORS_FILE_NAME)
 
 
 def straight(n: int = 5, ts: float = 0.1, **overrides: object) -> dict[str, object]:
@@ -196,9 +193,8 @@ def test_authors_file_non_numeric_cell(tmp_path: Path) -> None:
 
 
 # ----------------------------------------------------------------- the real authors' file
-@needs_authors_file
-def test_authors_file_shape_and_speed_range() -> None:
-    reference = read_authors_file(AUTHORS_FILE)
+def test_authors_file_shape_and_speed_range(authors_file: Path) -> None:
+    reference = read_authors_file(authors_file)
     assert len(reference) == 2525
     assert reference.duration == pytest.approx(252.4, abs=1e-9)
     # the README rounds the top speed to 17.5 m/s; the file's maximum is 17.536 m/s
@@ -207,8 +203,7 @@ def test_authors_file_shape_and_speed_range() -> None:
     assert np.max(np.abs(np.diff(reference.yaw))) < 0.05  # unwrapped (one +-pi crossing)
 
 
-@needs_authors_file
-def test_authors_file_integrates_eq2_backward_euler() -> None:
+def test_authors_file_integrates_eq2_backward_euler(authors_file: Path) -> None:
     """What the real data shows: each column k is the previous one advanced by one backward-
     Euler step of eq. 2 with column k's own v, theta, omega:
 
@@ -219,7 +214,7 @@ def test_authors_file_integrates_eq2_backward_euler() -> None:
     theta_k), propagated. The forward-Euler pairing (v_{k-1}, theta_{k-1}) misses by up to
     8 cm, far outside it.
     """
-    table = np.loadtxt(AUTHORS_FILE, delimiter=",")
+    table = np.loadtxt(authors_file, delimiter=",")
     x, y, theta, v, _steering, omega = table
     ts = 0.1
 
@@ -244,21 +239,19 @@ def test_authors_file_integrates_eq2_backward_euler() -> None:
     assert np.all(np.abs(residual_theta) <= bound_theta * 1.01)
 
 
-@needs_authors_file
-def test_authors_file_steering_row_uses_0758_m() -> None:
+def test_authors_file_steering_row_uses_0758_m(authors_file: Path) -> None:
     """Another finding: omega = v tan(alpha) / l holds with l = 0.758 m (the CoG-to-front
     distance a of the authors' car), not the wheelbase 1.794 m. 0.1 % covers the rounding
     of alpha (~1e-2 rad with 5 digits: relative 1e-4) and omega for |omega| > 0.01 rad/s."""
-    _x, _y, _theta, v, alpha, omega = np.loadtxt(AUTHORS_FILE, delimiter=",")
+    _x, _y, _theta, v, alpha, omega = np.loadtxt(authors_file, delimiter=",")
     turning = (v > 1.0) & (np.abs(omega) > 0.01)
     implied = v[turning] * np.tan(alpha[turning]) / omega[turning]
     np.testing.assert_allclose(implied, 0.758, rtol=1e-3)
 
 
-@needs_authors_file
-def test_authors_start_column_cuts_after_deriving() -> None:
-    full = read_authors_file(AUTHORS_FILE)
-    cut = read_authors_file(AUTHORS_FILE, start_column=1670)
+def test_authors_start_column_cuts_after_deriving(authors_file: Path) -> None:
+    full = read_authors_file(authors_file)
+    cut = read_authors_file(authors_file, start_column=1670)
     assert len(cut) == 2525 - 1669 and cut.t[0] == 0.0
     assert cut.x[0] == full.x[1669] and cut.accel[0] == full.accel[1669]
     assert cut.yaw[0] == full.yaw[1669]

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from data_support import missing_data
 
 from canloop.scenarios import load_scenario
 from core.errors import CanloopError
@@ -20,7 +21,7 @@ REQUIRED = ("paper", "figure8", "lane_change", "city_block", "high_speed", "auth
 def loaded(name: str):
     scenario = load_scenario(name)
     if isinstance(scenario.reference, FileReference) and not scenario.reference.available():
-        pytest.skip(f"{name}: reference file {scenario.reference.file} is absent")
+        missing_data(f"{name}: reference file {scenario.reference.file}")
     return scenario
 
 

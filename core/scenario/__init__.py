@@ -17,6 +17,7 @@ from core.scenario.model import (
     InitialOffset,
     Scenario,
     WaypointReference,
+    find_data_file,
     shared_data_dirs,
 )
 
@@ -31,6 +32,7 @@ __all__ = [
     "Scenario",
     "ScenarioRules",
     "WaypointReference",
+    "find_data_file",
     "list_scenarios",
     "load_scenario",
     "shared_data_dirs",

@@ -174,3 +174,12 @@ def shared_data_dirs() -> tuple[Path, ...]:
         if candidate not in unique:
             unique.append(candidate)
     return tuple(unique)
+
+
+def find_data_file(name: str) -> Path | None:
+    """The shared data file ``name`` in the first of :func:`shared_data_dirs` holding it."""
+    for directory in shared_data_dirs():
+        candidate = directory / name
+        if candidate.is_file():
+            return candidate
+    return None
