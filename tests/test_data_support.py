@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import data_support
 import pytest
 
-import data_support
 from core.scenario import find_data_file, shared_data_dirs
 
 
