@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -50,6 +51,8 @@ FED_LATERAL_OFFSET = 0.1  # m, so that the law commands a non-zero steering angl
 WATCHDOG_TIMEOUT = 0.05  # s, lockstep wait per sample once the controller is gone
 SAFE_STOP_FRAMES = 3  # controller safe-stop commands to observe before ending it
 COMMAND_ID = 0x100  # ControlCommand (dbc/canloop.dbc)
+SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33)
+RECEIVE_BUFFER = 16 * 1024 * 1024  # bytes: every frame of a replayed log
 PROCESS_TIMEOUT = 240.0  # s per bench process; generous for a loaded host
 BIND_TIMEOUT = 10.0  # s for candump to bind its socket
 QUIET_TIMEOUT = 5.0  # s without a frame that ends a receive loop
@@ -125,6 +128,9 @@ def check_canplayer(work: Path) -> dict[str, object]:
     expected = sum(1 for _ in can.LogReader(log_path))
     messages: list[can.Message] = []
     with can.Bus(interface="socketcan", channel=CHANNEL) as receiver:
+        # The whole log fits the socket's queue: a receiver the loaded guest schedules late
+        # catches up instead of losing frames (as root, SO_RCVBUFFORCE passes rmem_max).
+        receiver.socket.setsockopt(socket.SOL_SOCKET, SO_RCVBUFFORCE, RECEIVE_BUFFER)
         player = subprocess.Popen(["canplayer", "-I", str(log_path)], stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True)  # fmt: skip
         while len(messages) < expected:
