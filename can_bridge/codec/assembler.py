@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from can_bridge.codec.schema import Decoded, Sample, SampleKind
@@ -12,17 +11,24 @@ if TYPE_CHECKING:
     from can_bridge.codec.pipeline import Codec
 
 
-@dataclass(slots=True)
 class _Pending:
-    counter: int
-    frames: dict[str, Decoded] = field(default_factory=dict)
+    """A partial sample: its counter, the signals of the frames so far, their latest time."""
+
+    __slots__ = ("counter", "signals", "timestamp")
+
+    def __init__(self, counter: int, name: str, signals: dict[str, float],
+                 timestamp: float) -> None:  # fmt: skip
+        self.counter = counter
+        self.signals = {name: signals}
+        self.timestamp = timestamp
 
 
 class SampleAssembler:
     """Combine accepted frames into samples; frames with different counters never mix.
 
     A partial sample is dropped (counted in ``incomplete``) when a frame of the same kind
-    arrives with another counter, or when one of its messages arrives twice.
+    arrives with another counter, or when one of its messages arrives twice. A sample's
+    timestamp is that of its latest frame.
     """
 
     def __init__(self, codec: Codec) -> None:
@@ -40,24 +46,29 @@ class SampleAssembler:
         if entry is None:
             raise ValueError(f"message {name} belongs to no sample kind")
         kind, size = entry
+        counter, timestamp = decoded.counter, decoded.timestamp
         pending = self._pending.get(kind)
-        if pending is not None and (pending.counter != decoded.counter or name in pending.frames):
+        if pending is not None and (pending.counter != counter or name in pending.signals):
             self.incomplete[kind] += 1
+            del self._pending[kind]
             pending = None
         if pending is None:
             if size == 1:  # a one-frame sample: complete at once
                 self.completed[kind] += 1
                 value = self._codec.sample_value(kind, {name: decoded.signals})
-                return Sample(kind, decoded.counter, value, decoded.timestamp)
-            pending = self._pending[kind] = _Pending(decoded.counter)
-        pending.frames[name] = decoded
-        if len(pending.frames) < size:
+                return Sample(kind, counter, value, timestamp)
+            self._pending[kind] = _Pending(counter, name, decoded.signals, timestamp)
+            return None
+        signals = pending.signals
+        signals[name] = decoded.signals
+        if timestamp > pending.timestamp:
+            pending.timestamp = timestamp
+        if len(signals) < size:
             return None
         del self._pending[kind]
         self.completed[kind] += 1
-        signals = {name: frame.signals for name, frame in pending.frames.items()}
-        timestamp = max(frame.timestamp for frame in pending.frames.values())
-        return Sample(kind, pending.counter, self._codec.sample_value(kind, signals), timestamp)
+        value = self._codec.sample_value(kind, signals)
+        return Sample(kind, counter, value, pending.timestamp)
 
     def pending_kinds(self) -> tuple[SampleKind, ...]:
         """Kinds with a partial sample waiting for more frames."""
