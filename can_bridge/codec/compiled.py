@@ -210,6 +210,10 @@ class CompiledMessage:
     function takes and returns values in that order.
     """
 
+    __slots__ = ("counter_name", "crc", "crc_name", "data_id", "data_layouts", "data_signals",
+                 "decode", "encode", "fast", "frame_id", "in_range", "layouts", "length",
+                 "limits", "message", "name", "quantize", "source", "unpack")  # fmt: skip
+
     def __init__(self, message: Message, data_id: int) -> None:
         crc8.check_data_id(data_id)
         self.message = message

@@ -99,9 +99,15 @@ class CounterTracker:
 
     def check(self, key: int, counter: int) -> CounterStatus:
         """Check the received ``counter`` of frame ``key`` and update its state."""
+        state = self._states.get(key)
+        if state is not None and (counter - state.last_valid) % COUNTER_MODULUS == 1 and (
+                0 <= counter < COUNTER_MODULUS):  # fmt: skip
+            state.last_valid = counter  # the common case: the next frame in sequence
+            if state.chain_length:
+                state.chain_length, state.chain_tail = 0, -1
+            return CounterStatus.OK
         if not 0 <= counter < COUNTER_MODULUS:
             raise ValueError(f"alive counter {counter} is outside 0..{COUNTER_MODULUS - 1}")
-        state = self._states.get(key)
         if state is None:
             self._states[key] = _State(counter)
             return CounterStatus.INITIAL

@@ -461,10 +461,12 @@ class Codec:
                 if decoded is not None:
                     counter, signals = decoded
                     status = self.tracker.check(frame_id, counter)
+                    name = spec.name
                     if status is _OK or status.accepted:
-                        self.accepted[spec.name] += 1
-                        return Decoded(spec.name, frame_id, signals, counter, msg.timestamp)
-                    detail = f"{spec.name}: alive counter {counter} {status.value}"
+                        accepted = self.accepted
+                        accepted[name] = accepted.get(name, 0) + 1
+                        return Decoded(name, frame_id, signals, counter, msg.timestamp)
+                    detail = f"{name}: alive counter {counter} {status.value}"
                     self.rejections.add(RejectReason.COUNTER)
                     return Rejection(RejectReason.COUNTER, frame_id, detail, msg.timestamp)
         result = self._decode_checked(msg)
