@@ -393,3 +393,40 @@ def test_fast_frames_equal_constructed_frames() -> None:
     for slot in KNOWN_SLOTS - {"__weakref__"}:
         assert getattr(fast, slot) == getattr(built, slot), slot
         assert type(getattr(fast, slot)) is type(getattr(built, slot)), slot
+
+
+_MIXED = cantools.database.load_string('''VERSION ""
+BU_: A
+BO_ 100 M: 8 A
+ SG_ M_CRC : 0|8@1+ (1,0) [0|255] "" A
+ SG_ M_Counter : 8|4@1+ (1,0) [0|15] "" A
+ SG_ S1 : 23|12@0- (2,10) [-4000|4000] "" A
+ SG_ S2 : 32|8@1+ (0.5,0) [0|200] "" A
+ SG_ S3 : 47|7@0+ (1,0) [0|100] "" A
+BA_DEF_ BO_ "E2EDataID" INT 0 255;
+BA_ "E2EDataID" BO_ 100 7;
+''', database_format="dbc", strict=False)
+"""Signals the project DBC does not have: Motorola (big-endian) beside Intel in one message,
+cantools' integer-scale conversion (scale 2, offset 10), odd lengths."""
+
+
+@settings(max_examples=200)
+@given(st.one_of(st.integers(-5000, 5000), st.floats(-5000, 5000)), st.floats(-10, 210),
+       st.integers(-5, 130), st.integers(0, 15), st.binary(min_size=8, max_size=8))  # fmt: skip
+def test_motorola_and_integer_scaled_signals_equal_cantools(s1, s2, s3, counter, raw) -> None:
+    from can_bridge.codec.compiled import CompiledMessage
+
+    message = _MIXED.get_message_by_name("M")
+    spec = CompiledMessage(message, 7)
+    assert spec.fast and spec.layouts["S1"].conversion == "linear_int"
+    try:
+        expected = oracle.encode(message, {"S1": s1, "S2": s2, "S3": s3}, counter)
+    except (cantools.database.EncodeError, OverflowError):  # S2's range exceeds its 8 bits:
+        with pytest.raises(ValueError):  # cantools' bitstruct overflows, the codec refuses
+            spec.encode(s1, s2, s3, counter)
+    else:
+        assert spec.encode(s1, s2, s3, counter) == expected
+    counter_out, values = spec.unpack(raw)
+    oracle_counter, oracle_values = oracle.decode(message, raw)
+    assert counter_out == oracle_counter
+    assert repr(values) == repr((oracle_values["S1"], oracle_values["S2"], oracle_values["S3"]))
