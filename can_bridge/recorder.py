@@ -14,6 +14,7 @@ from types import TracebackType
 import can
 
 from core.errors import CanloopError
+from core.interrupts import shielded
 
 
 class BusRecorder:
@@ -55,7 +56,8 @@ class BusRecorder:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        try:
-            self.drain()
-        finally:
-            self.writer.stop()
+        with shielded():  # a signal must not cut the log's tail (BLF/ASC/MF4 lose it)
+            try:
+                self.drain()
+            finally:
+                self.writer.stop()

@@ -1,5 +1,5 @@
-import sys
+"""``python -m canloop``: the same as the ``canloop`` executable."""
 
-from canloop.cli import main
+from canloop.cli import run
 
-sys.exit(main())
+run()

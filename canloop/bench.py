@@ -47,7 +47,7 @@ from canloop.sim import (
     wheelbase_of,
 )
 from core.errors import CanloopError
-from core.interrupts import check_interrupt
+from core.interrupts import check_interrupt, shielded
 from core.metrics import compute_metrics
 from core.runlog import SignalLog
 from core.scenario import Scenario
@@ -253,24 +253,28 @@ def run_bench(
             except Exception as error:  # also kept: the partial run goes to the run folder
                 failure = error
             finally:
-                gateway.finish(n * ts if bench.mode == "lockstep" else time.time(),
-                               RunState.FINISHED if completed else RunState.ABORTED)
-                if node is not None and ctrl_bus is not None and worker is None:
-                    drain(ctrl_bus, node)
-                stop.set()
-                if worker is not None:
-                    worker.join(2.0)
-                if proc is not None:
-                    _stop_controller_process(proc)
-                if interface != "virtual":
-                    recorder.settle()
+                with shielded():  # the end of the run: no signal may cut it short
+                    # the end frame carries the time of the sample it names (its counter):
+                    # the planned end only when every sample ran
+                    end = gateway.stats.samples * ts if bench.mode == "lockstep" else time.time()
+                    gateway.finish(end, RunState.FINISHED if completed else RunState.ABORTED)
+                    if node is not None and ctrl_bus is not None and worker is None:
+                        drain(ctrl_bus, node)
+                    stop.set()
+                    if worker is not None:
+                        worker.join(2.0)
+                    if proc is not None:
+                        _stop_controller_process(proc)
+                    if interface != "virtual":
+                        recorder.settle()
     finally:
-        stop.set()
-        if proc is not None and proc.poll() is None:
-            proc.kill()
-        for bus in buses:
-            bus.shutdown()
-        close_plant(plant)
+        with shielded():
+            stop.set()
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+            for bus in buses:
+                bus.shutdown()
+            close_plant(plant)
     columns = recorded_columns(log, failure)
     run = RunResult(
         scenario=scenario, law=law, gains=merged_gains, options=dict(merged_options),

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
+import signal
 import sys
 
 from canloop import __version__
@@ -26,19 +28,59 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Exit code when stdout closes early (``canloop ... | head``): 128 + SIGPIPE, as a shell
+#: reports a process that a closed pipe stopped.
+BROKEN_PIPE_EXIT = 141
+
+
+def _silence_stdout() -> None:
+    """After EPIPE: point stdout at /dev/null so the interpreter's final flush cannot fail."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
+    from canloop import provenance
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    provenance.set_command(list(sys.argv[1:] if argv is None else argv))
     try:
-        return int(args.func(args) or 0)
-    except CanloopError as error:
-        lines = str(error).strip().splitlines() or [type(error).__name__]
-        print(f"canloop: error: {lines[0]}", file=sys.stderr)
-        return 2
+        try:
+            code = int(args.func(args) or 0)
+            sys.stdout.flush()
+        except BrokenPipeError:
+            _silence_stdout()
+            code = BROKEN_PIPE_EXIT
+        except CanloopError as error:
+            lines = str(error).strip().splitlines() or [type(error).__name__]
+            print(f"canloop: error: {lines[0]}", file=sys.stderr)
+            code = 2
+        except KeyboardInterrupt:
+            print("canloop: interrupted", file=sys.stderr)
+            code = 130
+    except KeyboardInterrupt:  # a further signal while the outcome was being reported
+        code = 130
+    except BrokenPipeError:
+        _silence_stdout()
+        code = BROKEN_PIPE_EXIT
+    return code
+
+
+def run() -> None:
+    """The ``canloop`` executable: :func:`main`, then exit. Once the command has ended, further
+    SIGINT/SIGTERM are ignored, so a late Ctrl-C cannot turn the shutdown into a traceback."""
+    try:
+        code = main()
     except KeyboardInterrupt:
-        print("canloop: interrupted", file=sys.stderr)
-        return 130
+        code = 130
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+    sys.exit(code)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

@@ -36,7 +36,10 @@ def parse_assignments(items: Sequence[str] | None, what: str) -> dict[str, Value
         name, sep, value = item.partition("=")
         if not sep or not name.strip() or not value.strip():
             raise CanloopError(f"bad {what} {item!r}: expected NAME=VALUE")
-        result[name.strip()] = parse_value(value)
+        try:
+            result[name.strip()] = parse_value(value)
+        except CanloopError as error:
+            raise CanloopError(f"{what} {name.strip()}: {error}") from None
     return result
 
 

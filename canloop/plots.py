@@ -17,6 +17,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from core.errors import CanloopError
+
 Columns = Mapping[str, np.ndarray]
 _DEG = 180.0 / math.pi
 
@@ -68,7 +70,11 @@ def _surfaces(runs: Mapping[str, Columns], title: str) -> plt.Figure:
 
 def plot_runs(runs: Mapping[str, Columns], out_dir: Path, title: str) -> list[Path]:
     """Write ``results.png`` (Fig. 10/11 layout) and ``sliding_surfaces.png`` (Fig. 12)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise CanloopError(f"cannot create plot folder {out_dir}: "
+                           f"{error.strerror or error}") from None
     written = []
     for name, fig in (
         ("results.png", _panels(runs, title)),

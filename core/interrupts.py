@@ -4,7 +4,11 @@
 loops call ``check_interrupt()`` at safe points (between samples), which raises
 KeyboardInterrupt there, so a signal can never land between receiving a frame and logging it.
 Every ``finally``/context manager that flushes and closes logs then runs as on any error. A
-second signal raises at once (for a loop stuck in a long wait).
+second signal raises at once (for a loop stuck in a long wait) -- except inside ``shielded()``.
+
+``shielded()``: the writing of results (run folder, log tails, controller shutdown). Any number
+of signals within it are only counted, never raised, so an impatient second or tenth Ctrl-C
+cannot cut a file in half; ``signals_received()`` tells how many arrived.
 
 ``terminate_as_interrupt()``: SIGTERM raises KeyboardInterrupt immediately, like SIGINT does;
 for commands with nothing to lose mid-way (offline replay).
@@ -20,6 +24,8 @@ from types import FrameType
 
 _requested = threading.Event()
 _signum: list[int] = []
+_shield_depth = [0]
+_deferred_depth = [0]
 
 
 def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
@@ -27,10 +33,15 @@ def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
 
 
 def _defer(signum: int, frame: FrameType | None) -> None:
-    if _requested.is_set():
+    if _requested.is_set() and _shield_depth[0] == 0:
         raise KeyboardInterrupt(f"signal {signum} (second)")
     _signum.append(signum)
     _requested.set()
+
+
+def signals_received() -> int:
+    """SIGINT/SIGTERM taken since the enclosing ``deferred_interrupts()`` began."""
+    return len(_signum)
 
 
 def check_interrupt() -> None:
@@ -50,9 +61,11 @@ def deferred_interrupts() -> Iterator[None]:
     _requested.clear()
     _signum.clear()
     previous = {sig: signal.signal(sig, _defer) for sig in (signal.SIGINT, signal.SIGTERM)}
+    _deferred_depth[0] += 1
     try:
         yield
     finally:
+        _deferred_depth[0] -= 1
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         _requested.clear()
@@ -66,3 +79,29 @@ def terminate_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+@contextmanager
+def shielded() -> Iterator[None]:
+    """Within the block no SIGINT/SIGTERM raises: each is recorded (``interrupt_requested``)
+    and the block runs to its end. Outside ``deferred_interrupts()`` a recorded signal raises
+    KeyboardInterrupt once the block has ended. Main thread only; elsewhere a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    outermost = _deferred_depth[0] == 0 and _shield_depth[0] == 0
+    if outermost:
+        _requested.clear()
+        _signum.clear()
+    previous = {sig: signal.signal(sig, _defer) for sig in (signal.SIGINT, signal.SIGTERM)}
+    _shield_depth[0] += 1
+    try:
+        yield
+    finally:
+        _shield_depth[0] -= 1
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if outermost and _requested.is_set():
+        _requested.clear()
+        last = _signum[-1] if _signum else "?"
+        raise KeyboardInterrupt(f"signal {last} (after a shielded block)")

@@ -117,11 +117,10 @@ def close_plant(plant: PlantLike) -> None:
 
 
 def recorded_columns(log: SignalLog, failure: BaseException | None) -> dict[str, np.ndarray]:
-    """The log's columns; with no sample recorded, the failure itself (or a one-line error)."""
-    if log.rows == 0:
-        if failure is not None:
-            raise failure
-        raise CanloopError("the run ended before its first sample")
+    """The log's columns (none at all for a run interrupted before its first sample); with no
+    sample recorded and a failure, the failure itself."""
+    if log.rows == 0 and failure is not None:
+        raise failure
     return log.columns()
 
 

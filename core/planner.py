@@ -116,9 +116,18 @@ def plan_speed_profile(
                                  start_speed, end_speed)
 
 
+#: Most samples one reference may have (8 columns of float64 each, and a signal log of 31):
+#: 2e6 samples are 55 h at Ts = 0.1 s and about 0.6 GB of memory in all.
+MAX_SAMPLES = 2_000_000
+
+
 def sample_reference(path: CornerPath, profile: SpeedProfile, ts: float) -> ReferenceTrajectory:
     """Step 3: sub-waypoints every ``ts`` seconds while the virtual car runs the profile."""
-    count = math.floor(profile.duration / ts * (1.0 + _TIME_SLACK)) + 1
+    exact = profile.duration / ts * (1.0 + _TIME_SLACK) + 1
+    if not exact <= MAX_SAMPLES:
+        raise ValueError(f"ts = {ts:g} s gives {exact:.3g} samples over the {profile.duration:.4g} "
+                         f"s reference (at most {MAX_SAMPLES:,}); use a larger ts")
+    count = math.floor(exact - 1) + 1
     t = np.arange(count) * ts
     s, speed, accel = profile.at_time(t)
     state = path.evaluate(s)

@@ -13,8 +13,10 @@ Layout of a run folder (see docs/run_format.md):
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -78,17 +80,64 @@ class SignalLog:
         return {name: self.data[: self.rows, i] for name, i in self.index.items()}
 
 
+#: Files a run writes into its folder (besides ``plots/`` and the bus log ``bus.*``); a reused
+#: folder loses them before the new run starts (``prepare_run_folder``). ``run.json`` is
+#: written last: a folder without it did not finish writing.
+RUN_FILES = ("signals.csv", "columns.json", "scenario.toml", "metrics.json", "metrics.md",
+             "bench.json", "report.html", "comparison.md", "run.json")
+#: Bus-log suffixes a run records (and owns as ``bus.<suffix>``).
+BUS_LOG_SUFFIXES = (".log", ".blf", ".asc", ".mf4")
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename: readers see the old
+    file or the whole new one, never a part."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def prepare_run_folder(folder: Path) -> Path:
+    """Create ``folder`` or empty it of what an earlier run wrote (``RUN_FILES``, ``bus.*``
+    logs, ``plots/*.png``); refuse a non-empty folder that holds none of those."""
+    if folder.exists() and not folder.is_dir():
+        raise CanloopError(f"{folder}: exists and is not a folder (give -o a folder)")
+    if folder.is_dir():
+        entries = [e for e in folder.iterdir() if not e.name.startswith(".")]
+        owned = [folder / n for n in RUN_FILES if (folder / n).is_file()]
+        owned += [folder / f"bus{s}" for s in BUS_LOG_SUFFIXES if (folder / f"bus{s}").is_file()]
+        if entries and not owned and not (folder / "plots").is_dir():
+            raise CanloopError(f"{folder}: not empty and not a run folder (no run.json, "
+                               "signals.csv or bus log); give a new or empty folder")
+        if (folder / "run.json") in owned:  # unmark first: until the end it is incomplete
+            owned.remove(folder / "run.json")
+            owned.insert(0, folder / "run.json")
+        plots = folder / "plots"
+        owned += sorted(plots.glob("*.png")) if plots.is_dir() else []
+        try:
+            for path in owned:
+                path.unlink()
+        except OSError as error:
+            raise CanloopError(f"cannot clean run folder {folder}: {error.strerror}") from None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise CanloopError(f"cannot create run folder {folder}: {error.strerror}") from None
+    return folder
+
+
 def write_signals(folder: Path, columns: Mapping[str, np.ndarray]) -> Path:
-    """Write ``signals.csv`` and ``columns.json``; returns the CSV path."""
+    """Write ``signals.csv`` and ``columns.json`` (each atomically); returns the CSV path."""
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "signals.csv"
     names = list(columns)
     table = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
-    with path.open("w", newline="") as handle:
-        handle.write(",".join(names) + "\n")
-        np.savetxt(handle, table, delimiter=",", fmt="%.17g")
+    buffer = io.StringIO()
+    buffer.write(",".join(names) + "\n")
+    np.savetxt(buffer, table, delimiter=",", fmt="%.17g")
+    write_text_atomic(path, buffer.getvalue())
     meta = {n: {"unit": COLUMNS[n][0], "description": COLUMNS[n][1]} for n in names}
-    (folder / "columns.json").write_text(json.dumps(meta, indent=2) + "\n")
+    write_text_atomic(folder / "columns.json", json.dumps(meta, indent=2) + "\n")
     return path
 
 
@@ -97,20 +146,62 @@ def read_signals(folder: Path) -> dict[str, np.ndarray]:
     path = folder if folder.suffix == ".csv" else folder / "signals.csv"
     if not path.is_file():
         raise CanloopError(f"{path}: no such run (expected a run folder with signals.csv)")
-    with path.open(newline="") as handle:
-        header = next(csv.reader(handle), None)
+    try:
+        with path.open(newline="") as handle:
+            rows = list(csv.reader(handle))
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
+        raise CanloopError(f"{path}: cannot read ({error})") from None
+    header = rows[0] if rows else None
     if not header:
         raise CanloopError(f"{path}: empty signals file")
     missing = [n for n in ("t", "x_true", "y_true", "x_ref", "y_ref") if n not in header]
     if missing:
         raise CanloopError(f"{path}: not a canloop signals file (missing {', '.join(missing)})")
-    try:
-        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    except ValueError as error:
-        raise CanloopError(f"{path}: corrupt signals file ({error})") from None
-    if table.shape[1] != len(header):
-        raise CanloopError(f"{path}: {table.shape[1]} values per row, header has {len(header)}")
+    try:  # fast path; on any problem the line-by-line pass below names the line
+        table = np.array(rows[1:], dtype=float).reshape(len(rows) - 1, len(header))
+    except ValueError:
+        table = _parse_rows(path, header, rows[1:])
     return {name: table[:, i] for i, name in enumerate(header)}
+
+
+def _parse_rows(path: Path, header: list[str], rows: list[list[str]]) -> np.ndarray:
+    table = np.empty((len(rows), len(header)))
+    for number, row in enumerate(rows, start=2):
+        if len(row) != len(header):
+            raise CanloopError(f"{path}: corrupt signals file: line {number} has {len(row)} "
+                               f"values, the header {len(header)}")
+        for i, cell in enumerate(row):
+            try:
+                table[number - 2, i] = float(cell)
+            except ValueError:
+                raise CanloopError(f"{path}: corrupt signals file: line {number}, column "
+                                   f"{header[i]}: {cell[:30]!r} is not a number") from None
+    return table
+
+
+def check_run_folder(folder: Path) -> dict:
+    """The run.json of a run folder, after checking that the folder was written completely:
+    CanloopError if run.json is missing (the writing was cut) or if signals.csv holds another
+    number of rows than run.json records (a truncated file)."""
+    info_path = folder / "run.json"
+    if not info_path.is_file():
+        raise CanloopError(f"{folder}: incomplete run folder (no run.json: the run did not "
+                           "finish writing it); rerun it")
+    try:
+        info = json.loads(info_path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise CanloopError(f"{info_path}: not a readable run.json ({error})") from None
+    if not isinstance(info, dict):
+        raise CanloopError(f"{info_path}: not a run.json (expected an object)")
+    return info
+
+
+def check_rows(folder: Path, info: Mapping[str, object], rows: int) -> None:
+    """CanloopError unless ``rows`` (of signals.csv) is what run.json recorded."""
+    recorded = info.get("samples_recorded")
+    if isinstance(recorded, int) and recorded != rows:
+        raise CanloopError(f"{folder}: signals.csv is truncated: {rows} rows, run.json "
+                           f"records {recorded}")
 
 
 def write_json(path: Path, payload: object) -> None:
@@ -125,4 +216,4 @@ def write_json(path: Path, payload: object) -> None:
             return [clean(v) for v in value]
         return value
 
-    path.write_text(json.dumps(clean(payload), indent=2, sort_keys=False) + "\n")
+    write_text_atomic(path, json.dumps(clean(payload), indent=2, sort_keys=False) + "\n")

@@ -184,7 +184,8 @@ WAYPOINTS = "[reference]\nwaypoints = [[0, 0], [50, 0], [50, 50]]\n"
         (WAYPOINTS + "[plant]\nnoise_z = 0.1\n", "plant.noise_z", "unknown plant parameter"),
         (WAYPOINTS + "[plant]\nseed = 1.5\n", "plant.seed", "integer"),
         (WAYPOINTS + "[plant]\nnoise_enabled = 1\n", "plant.noise_enabled", "true or false"),
-        (WAYPOINTS + "[plant]\nwheelbase = -1.0\n", "plant.wheelbase", ">= 0"),
+        (WAYPOINTS + "[plant]\nwheelbase = -1.0\n", "plant.wheelbase", "must be > 0 m"),
+        (WAYPOINTS + "[plant]\nwheelbase = 0.0\n", "plant.wheelbase", "must be > 0 m"),
         (WAYPOINTS + "[plant]\nmodel = 2\n", "plant.model", "<= 1"),
         (WAYPOINTS + '[plant]\nwheelbase = "long"\n', "plant.wheelbase", "number"),
         (WAYPOINTS + "[plant]\nx0 = 3.0\n", "plant.x0", "initial_offset"),
@@ -249,13 +250,13 @@ def test_gains_and_options_are_kept(tmp_path: Path) -> None:
     path.write_text(
         WAYPOINTS
         + "[gains.lyapunov]\nk1 = 1\nk2 = 0.5\n[gains.smc]\nP2 = 0.3\n"
-        + '[controller_options.smc]\neq24_reading = "swapped"\nboundary_layer = 1\n'
+        + '[controller_options.smc]\neq24_reading = "reaching_law"\nboundary_layer = 1\n'
         + "[plant]\nseed = 42\ntau_steering = 0\n"
     )
     scenario = load_scenario(path)
     assert scenario.gains == {"lyapunov": {"k1": 1.0, "k2": 0.5}, "smc": {"P2": 0.3}}
     assert isinstance(scenario.gains["lyapunov"]["k1"], float)
-    options = {"smc": {"eq24_reading": "swapped", "boundary_layer": 1.0}}
+    options = {"smc": {"eq24_reading": "reaching_law", "boundary_layer": 1.0}}
     assert scenario.controller_options == options
     assert isinstance(scenario.controller_options["smc"]["boundary_layer"], float)
     assert scenario.plant == {"seed": 42, "tau_steering": 0.0}

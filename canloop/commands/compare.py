@@ -32,6 +32,10 @@ def _main(args: argparse.Namespace) -> int:
     laws = [law.strip() for law in args.laws.split(",") if law.strip()]
     if not laws:
         raise CanloopError("--laws is empty")
+    repeated = sorted({law for law in laws if laws.count(law) > 1})
+    if repeated:
+        raise CanloopError(f"--laws names {', '.join(repeated)} more than once (each law runs "
+                           "once; its folder is named after it)")
     scenario = load_scenario(args.scenario)
     out = args.out or default_run_dir(scenario.name, "compare")
     results = {}

@@ -83,7 +83,9 @@ def resolve_config(args: argparse.Namespace, bench_period: float | None) -> tupl
     recorded_law = run.get("law")
     law = args.law or recorded_law
     if law is None:
-        raise CanloopError(f"{args.log}: no run.json beside the log; give --law")
+        if path is None:
+            raise CanloopError(f"{args.log}: no run.json beside the log; give --law")
+        raise CanloopError(f"{path}: records no law; give --law")
     from canloop.sim import wheelbase_of
 
     recorded_wheelbase = wheelbase_of(run.get("plant_parameters") or {})
@@ -148,6 +150,12 @@ def _main(args: argparse.Namespace) -> int:
         raise CanloopError("--speed must be a positive number")
     if args.report is not None and args.report.suffix.lower() not in (".md", ".json"):
         raise CanloopError(f"--report {args.report}: use a .md or .json file name")
+    from canloop.replay.report import known_reasons
+
+    unknown = [reason for reason in args.allow if reason not in known_reasons()]
+    if unknown:
+        raise CanloopError(f"--allow {unknown[0]}: not a defect reason; valid: "
+                           + ", ".join(known_reasons()))
     codec = Codec()
     try:
         tolerances = _tolerances(args.tolerance)

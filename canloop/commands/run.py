@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from canloop.commands.sim import add_run_arguments, overrides
+from canloop.commands.sim import add_run_arguments, announce_partial, overrides
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
 
@@ -44,15 +44,21 @@ def run_bench_command(args: argparse.Namespace) -> int:
     from canloop.scenarios import load_scenario
     from canloop.sim import RunAbortedError
     from core.metrics import metrics_text
-    from core.runlog import write_json
+    from core.runlog import BUS_LOG_SUFFIXES, prepare_run_folder
 
     gains, options, plant = overrides(args)
     if args.rate is not None and args.rate <= 0:
         raise CanloopError("--rate must be positive")
+    if args.rate is not None and args.mode != "realtime":
+        raise CanloopError("--rate paces real time: it needs --mode realtime")
     if args.timeout <= 0:
         raise CanloopError("--timeout must be positive")
+    if args.log is not None and args.log.suffix.lower() not in BUS_LOG_SUFFIXES:
+        raise CanloopError(f"--log {args.log}: not a format `canloop replay` reads back; use "
+                           + ", ".join(BUS_LOG_SUFFIXES))
     scenario = load_scenario(args.scenario)
-    folder = args.out or default_run_dir(scenario.name, args.law)
+    folder = prepare_run_folder(args.out) if args.out else default_run_dir(scenario.name,
+                                                                           args.law)
     bench = BenchOptions(
         mode=args.mode, interface=args.interface, channel=args.channel,
         log_path=args.log or folder / "bus.log", timeout=args.timeout,
@@ -67,13 +73,17 @@ def run_bench_command(args: argparse.Namespace) -> int:
                                steps=args.steps)  # fmt: skip
         except RunAbortedError as aborted:  # keep what was recorded, then report
             partial: BenchResult = aborted.result  # type: ignore[assignment]
-            write_run(folder, partial.run, plots=not args.no_plots)
-            write_json(folder / "bench.json", partial.summary())
+            write_run(folder, partial.run, plots=not args.no_plots,
+                      extra={"bench.json": partial.summary()})
             raise CanloopError(f"{aborted} (partial run and bus log in {folder})") from None
         except ValueError as error:
             raise CanloopError(str(error)) from None
-        write_run(folder, result.run, plots=not args.no_plots)
-        write_json(folder / "bench.json", result.summary())
+        announce_partial(result.run.completed)
+        write_run(folder, result.run, plots=not args.no_plots,
+                  extra={"bench.json": result.summary()})
+    mode = "lockstep" if args.mode == "lockstep" else "real time"
+    print(f"{scenario.name}, {args.law}: CAN-quantized run over {result.interface} ({mode}); "
+          "the README's tables are the unquantized `canloop sim` (scripts/reproduce-results)")
     print(metrics_text({args.law: result.run.metrics}), end="")
     _print_summary(result.summary())
     print(f"run folder: {folder}")

@@ -32,9 +32,11 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 def overrides(args: argparse.Namespace) -> tuple[dict, dict, dict]:
     gains = numeric(parse_assignments(args.gain, "gain"), "gain")
     options = parse_assignments(args.option, "option")
-    plant = parse_assignments(args.plant_set, "plant parameter")
+    from canloop.scenarios import check_overrides
+
+    plant = check_overrides(parse_assignments(args.plant_set, "plant parameter"))
     if args.seed is not None:
-        plant["seed"] = args.seed
+        plant.update(check_overrides({"seed": args.seed}, what="--seed"))
     if args.steps is not None and args.steps <= 0:
         raise CanloopError("--steps must be positive")
     return gains, options, plant
@@ -59,10 +61,11 @@ def _main(args: argparse.Namespace) -> int:
     from canloop.report import default_run_dir, write_run
     from canloop.scenarios import load_scenario
     from canloop.sim import RunAbortedError, run_closed_loop
+    from core.runlog import prepare_run_folder
 
     gains, options, plant = overrides(args)
     scenario = load_scenario(args.scenario)
-    out = args.out or default_run_dir(scenario.name, args.law)
+    out = prepare_run_folder(args.out) if args.out else default_run_dir(scenario.name, args.law)
     with deferred_interrupts():
         try:
             result = run_closed_loop(
@@ -74,10 +77,20 @@ def _main(args: argparse.Namespace) -> int:
             raise CanloopError(f"{aborted} (partial run in {folder})") from None
         except ValueError as error:  # bad gain/option/parameter names or values
             raise CanloopError(str(error)) from None
+        announce_partial(result.completed)
         folder = write_run(out, result, plots=not args.no_plots)
+    kind = "CAN-quantized sim" if args.quantize else "unquantized sim (no CAN resolutions)"
+    print(f"{scenario.name}, {args.law}: {kind}")
     print(metrics_text({args.law: result.metrics}), end="")
     print(f"run folder: {folder}")
     if not result.completed:
         print("canloop: run interrupted; partial results written", file=sys.stderr)
         return 130
     return 0
+
+
+def announce_partial(completed: bool) -> None:
+    """After an interrupt: say that the partial run is being written and cannot be cut."""
+    if not completed:
+        print("canloop: interrupted; writing the partial run folder (further Ctrl-C are "
+              "ignored until it is complete)", file=sys.stderr, flush=True)

@@ -42,6 +42,24 @@ CONTROLLER_ERROR = "controller_error"
 REPLAY_PREFIX = "replay_"
 """Defects found only in the replayed log (a live bus in --onto mode) carry this prefix."""
 
+EMPTY_LOG = "empty_log"
+
+
+def known_reasons() -> tuple[str, ...]:
+    """Every defect reason a replay can report (what ``--allow`` accepts)."""
+    from can_bridge.codec import RejectReason, SampleKind
+    from can_bridge.logs import ReadDefect
+
+    base = [r.value for r in RejectReason]
+    base += [ReadDefect.CORRUPT_LINE, ReadDefect.READ_ERROR, ReadDefect.TRUNCATED]
+    base += ["duplicate_sample", "safe_stop_command", "orphan_answer", "incomplete_inputs"]
+    base += [f"incomplete_{kind.value}" for kind in SampleKind]
+    replay_only = [REPLAY_PREFIX + reason for reason in base]
+    return tuple(dict.fromkeys(
+        [*base, *replay_only, Outcome.NO_RECORDED_COMMAND.value, Outcome.NOT_REPLAYED.value,
+         ENDS_EARLY, CONTROLLER_ERROR, FOREIGN_LOG, NO_SAMPLES, EMPTY_LOG]))  # fmt: skip
+
+
 MAX_REPORT_DIFFS = 5
 """Signals named per sample in the text summary (the report files list all)."""
 
@@ -75,7 +93,9 @@ class ReplayResult:
             found[ENDS_EARLY] += 1
         if self.controller_errors:
             found[CONTROLLER_ERROR] += len(self.controller_errors)
-        if self.recorded.accepted == 0:
+        if self.recorded.frames == 0:
+            found[EMPTY_LOG] += 1
+        elif self.recorded.accepted == 0:
             found[FOREIGN_LOG] += 1
         if self.comparison.compared == 0:
             found[NO_SAMPLES] += 1
@@ -174,6 +194,8 @@ def metric_table_text(result: ReplayResult) -> list[str]:
 def untrusted_message(result: ReplayResult, allowed: Iterable[str] = DEFAULT_ALLOWED) -> str:
     """One line: why the result cannot be trusted."""
     bad = result.untrusted(allowed)
+    if EMPTY_LOG in bad and not result.log.defects:
+        return f"{result.log.path}: the log holds no frames (an empty recording)"
     if FOREIGN_LOG in bad:
         return (f"{result.log.path}: no frame of the canloop DBC was accepted "
                 f"({_counts_text(bad)}); a log of another DBC?")  # fmt: skip

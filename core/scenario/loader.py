@@ -41,6 +41,11 @@ class ParameterSpec(Protocol):
     unit: str
     min: float | None
     max: float | None
+    # optional ``positive: bool``: the value must be > 0 (a min of 0 excluded)
+
+
+#: Range of an FMI Integer (a C int32): a larger value would wrap silently in the plant.
+INT32_RANGE = (-(2**31), 2**31 - 1)
 
 
 @dataclass(frozen=True)
@@ -92,8 +97,13 @@ def _scenario_path(name_or_path: str | Path) -> Path:
     text = str(name_or_path)
     if isinstance(name_or_path, Path) or text.endswith(".toml") or os.sep in text or "/" in text:
         path = Path(name_or_path)
-        if not path.is_file():
+        if path.is_dir():
+            raise CanloopError(f"scenario {path} is a directory, not a scenario file "
+                               f"(give a .toml file or one of: {', '.join(list_scenarios())})")
+        if not path.exists():
             raise CanloopError(f"scenario file {path} not found")
+        if not path.is_file():
+            raise CanloopError(f"scenario {path} is not a regular file")
         return path
     bundled = SCENARIO_DIR / f"{text}.toml"
     if bundled.is_file():
@@ -268,11 +278,11 @@ class _Parser:
                                     positive=True) for key in _LIMIT_KEYS}
         return SpeedLimits(**numbers)
 
-    def plant(self, value: object) -> dict[str, float | int | bool]:
+    def plant(self, value: object, prefix: str = "plant.") -> dict[str, float | int | bool]:
         table = self.table(value, "plant", None)
         parameters: dict[str, float | int | bool] = {}
         for name, item in table.items():
-            key = f"plant.{name}"
+            key = f"{prefix}{name}"
             if name in DERIVED_PLANT_PARAMETERS:
                 raise self.fail(key, "set by [initial_offset] and the reference, not here")
             variable = self.rules.plant_parameters.get(name)
@@ -282,14 +292,24 @@ class _Parser:
                 parameters[name] = self.boolean(item, key)
                 continue
             number: float | int
+            unit = f" {variable.unit}" if variable.unit else ""
             if variable.kind == "Integer":
                 number = self.integer(item, key)
+                low, high = INT32_RANGE
+                low = low if variable.min is None else max(low, math.ceil(variable.min))
+                high = high if variable.max is None else min(high, int(variable.max))
+                if number < low:
+                    raise self.fail(key, f"must be >= {low}, got {item}")
+                if number > high:
+                    raise self.fail(key, f"must be <= {high} (a 32-bit FMI Integer), got {item}")
             else:
                 number = self.number(item, key)
+            if getattr(variable, "positive", False) and number <= 0:
+                raise self.fail(key, f"must be > 0{unit}, got {item}")
             if variable.min is not None and number < variable.min:
-                raise self.fail(key, f"must be >= {variable.min:g} {variable.unit}, got {item}")
+                raise self.fail(key, f"must be >= {variable.min:g}{unit}, got {item}")
             if variable.max is not None and number > variable.max:
-                raise self.fail(key, f"must be <= {variable.max:g} {variable.unit}, got {item}")
+                raise self.fail(key, f"must be <= {variable.max:g}{unit}, got {item}")
             parameters[name] = number
         return parameters
 
@@ -332,6 +352,15 @@ class _Parser:
                     checked[name] = self.number(item, key)
             result[law] = checked
         return result
+
+
+def check_plant_overrides(
+    values: Mapping[str, object], rules: ScenarioRules, what: str = "--set"
+) -> dict[str, float | int | bool]:
+    """Command-line plant parameters, held to the rules of a scenario's [plant] table
+    (errors read ``--set: x0: set by [initial_offset] ...``)."""
+    return _Parser(Path(what), rules).plant(dict(values), prefix="")
+
 
 def _kind(value: object) -> str:
     """Short description of a TOML value for error messages."""
