@@ -1,9 +1,12 @@
 """Opening python-can buses from CLI options and python-can's own configuration.
 
-``interface``/``channel``/``bitrate`` given on the command line win; anything left as None is
-resolved by python-can itself (``CAN_INTERFACE``/``CAN_CHANNEL``/``CAN_BITRATE`` environment
-variables, then ``~/.canrc`` / ``can.ini`` config files). Without any configuration the bench
-uses the in-process ``virtual`` interface. Every failure becomes one CanloopError line.
+``interface``/``channel``/``bitrate``/``fd`` given on the command line win; anything left as
+None is resolved by python-can itself (``can.util.load_config``: the ``CAN_INTERFACE``,
+``CAN_CHANNEL``, ``CAN_BITRATE`` and ``CAN_CONFIG`` environment variables, then the config
+files ``~/can.conf``, ``/etc/can.conf``, ``~/.can``, ``~/.canrc``; any further key there, e.g.
+``app_name`` for Vector or ``data_bitrate``, reaches the interface as python-can passes it).
+Without any configuration the bench uses the in-process ``virtual`` interface. Every failure
+becomes one CanloopError line.
 """
 
 from __future__ import annotations
@@ -99,26 +102,51 @@ def resolve_bus_config(
     return resolved_interface, str(resolved_channel)
 
 
+def bus_options(
+    interface: str, bitrate: int | None = None, fd: bool | None = None
+) -> dict[str, Any]:
+    """The keyword arguments the bench opens ``interface`` with: the bit rate (argument, else
+    python-can's config, else 500 kbit/s) for adapters that set it, ``fd`` when asked for.
+    SocketCAN's bit rate belongs to the link (``ip link``) and the virtual bus has none, so an
+    explicit ``bitrate`` for them is an error, not silently dropped."""
+    options: dict[str, Any] = {}
+    if interface in ("virtual", "socketcan"):
+        if bitrate is not None:
+            where = ("set it on the link: ip link set can0 type can bitrate N"
+                     if interface == "socketcan" else "the virtual bus has no bit rate")
+            raise CanloopError(f"--bitrate with {interface}: {where}")
+    else:
+        try:
+            configured = can.util.load_config(config={"interface": interface}).get("bitrate")
+        except can.CanInterfaceNotImplementedError:
+            configured = None
+        options["bitrate"] = int(bitrate or configured or DEFAULT_BITRATE)
+    if fd:
+        options["fd"] = True
+    return options
+
+
 def open_bus(
     interface: str | None = None,
     channel: str | None = None,
     bitrate: int | None = None,
+    fd: bool | None = None,
     **kwargs: Any,
 ) -> can.BusABC:
     """Open a bus; defaults to ``virtual`` when neither options nor python-can config say."""
     resolved_interface, resolved_channel = resolve_bus_config(interface, channel)
     options: dict[str, Any] = dict(kwargs)
+    options.update(bus_options(resolved_interface, bitrate, fd))
     if resolved_interface == "virtual":
         options.setdefault("preserve_timestamps", True)
-    elif resolved_interface != "socketcan":
-        options["bitrate"] = bitrate or DEFAULT_BITRATE
+        options.pop("fd", None)  # the virtual bus carries FD frames either way
     try:
         if resolved_interface == "virtual":
             return SharedFrameVirtualBus(channel=resolved_channel, **options)
         return can.Bus(interface=resolved_interface, channel=resolved_channel, **options)
     except can.CanInterfaceNotImplementedError as error:
         raise CanloopError(f"unknown CAN interface {resolved_interface!r}: {error}") from None
-    except (can.CanError, OSError, ValueError) as error:
+    except (can.CanError, OSError, ValueError, TypeError) as error:
         raise CanloopError(
             f"cannot open {resolved_interface} channel {resolved_channel!r}: {error}"
         ) from None

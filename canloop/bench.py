@@ -29,7 +29,7 @@ from typing import Literal
 import can
 import numpy as np
 
-from can_bridge.bus import open_bus, resolve_bus_config
+from can_bridge.bus import bus_options, open_bus, resolve_bus_config
 from can_bridge.codec import RunState
 from can_bridge.controller_node import ControllerNode, ControllerNodeStats
 from can_bridge.gateway import GatewayStats, PlantGateway
@@ -47,7 +47,7 @@ from canloop.sim import (
     wheelbase_of,
 )
 from core.errors import CanloopError
-from core.interrupts import check_interrupt, shielded
+from core.interrupts import check_interrupt, interruptible, shielded
 from core.metrics import compute_metrics
 from core.runlog import SignalLog
 from core.scenario import Scenario
@@ -69,6 +69,10 @@ class BenchOptions:
     spawn_controller: bool = True
     stale_samples: int = 3
     startup_timeout: float = 60.0
+    on_sample: Callable[[int], None] | None = None
+    """Called after each sample (a progress bar)."""
+    bitrate: int | None = None
+    fd: bool = False
 
 
 @dataclass
@@ -166,7 +170,8 @@ def _start_controller_process(argv: list[str], timeout: float) -> subprocess.Pop
     ready: list[str] = []
     reader = threading.Thread(target=lambda: ready.append(proc.stdout.readline()), daemon=True)
     reader.start()
-    reader.join(timeout)
+    with interruptible():  # a long wait: a second Ctrl-C ends it at once
+        reader.join(timeout)
     if not ready or not ready[0].startswith("ready"):
         proc.kill()
         _, err = proc.communicate(timeout=5)
@@ -196,6 +201,7 @@ def run_bench(
         scenario, law, gains, options, params
     )
     interface, channel = resolve_bus_config(bench.interface, bench.channel)
+    bus_options(interface, bench.bitrate, bench.fd)  # a bad --bitrate fails before the plant
     # The controller's input watchdog, in wall-clock seconds: stale_samples periods in real
     # time; in lockstep the plant may take up to its own timeout per sample.
     period = bench.period or ts
@@ -220,16 +226,18 @@ def run_bench(
     failure: Exception | None = None
     plant = plant_factory(params)
     try:
-        plant_bus = open_bus(interface, channel)
+        plant_bus = open_bus(interface, channel, bench.bitrate, bench.fd)
         buses.append(plant_bus)
-        record_bus = open_bus(interface, channel)
+        record_bus = open_bus(interface, channel, bench.bitrate, bench.fd)
         buses.append(record_bus)
         if separate and bench.spawn_controller:
             argv = _controller_argv(law, interface, channel, ts, wheelbase_of(params),
                                     merged_gains, merged_options, stale_after)  # fmt: skip
+            argv += ["--bitrate", str(bench.bitrate)] if bench.bitrate else []
+            argv += ["--fd"] if bench.fd else []
             proc = _start_controller_process(argv, bench.startup_timeout)
         elif not separate:
-            ctrl_bus = open_bus(interface, channel)
+            ctrl_bus = open_bus(interface, channel, bench.bitrate, bench.fd)
             buses.append(ctrl_bus)
             realtime = bench.mode == "realtime"
             node = ControllerNode(controller, ctrl_bus.send, ts, stale_after=stale_after,
@@ -242,11 +250,9 @@ def run_bench(
                                stale_samples=bench.stale_samples)  # fmt: skip
         with BusRecorder(bench.log_path, record_bus) as recorder:
             try:
-                if bench.mode == "lockstep":
-                    timing = _lockstep(gateway, plant_bus, node, ctrl_bus, recorder, n, ts,
-                                       bench.timeout if separate else None)  # fmt: skip
-                else:
-                    timing = _realtime(gateway, plant_bus, recorder, n, period)
+                with interruptible():
+                    timing = _run_loop(bench, gateway, plant_bus, node, ctrl_bus, recorder, n,
+                                       ts, separate, period)
                 completed = True
             except KeyboardInterrupt:
                 completed = False  # keep everything recorded so far
@@ -293,6 +299,24 @@ def run_bench(
     return result
 
 
+def _run_loop(
+    bench: BenchOptions,
+    gateway: PlantGateway,
+    plant_bus: can.BusABC,
+    node: ControllerNode | None,
+    ctrl_bus: can.BusABC | None,
+    recorder: BusRecorder,
+    n: int,
+    ts: float,
+    separate: bool,
+    period: float,
+) -> dict[str, float]:
+    if bench.mode == "lockstep":
+        return _lockstep(gateway, plant_bus, node, ctrl_bus, recorder, n, ts,
+                         bench.timeout if separate else None, bench.on_sample)  # fmt: skip
+    return _realtime(gateway, plant_bus, recorder, n, period, bench.on_sample)
+
+
 def _stop_controller_process(proc: subprocess.Popen[str]) -> None:
     try:
         proc.wait(timeout=5.0)
@@ -313,6 +337,7 @@ def _lockstep(
     n: int,
     ts: float,
     timeout: float | None,
+    on_sample: Callable[[int], None] | None = None,
 ) -> dict[str, float]:
     """In-process (``node`` given): deliver, no waiting. Separate process: wait up to
     ``timeout`` per sample for the answer."""
@@ -332,6 +357,8 @@ def _lockstep(
                     break
         recorder.drain()
         gateway.advance(k, lockstep=True)
+        if on_sample is not None:
+            on_sample(k)
     elapsed = time.perf_counter() - start
     return {"steps_per_s": n / elapsed if elapsed > 0 else float("nan"), "wall_s": elapsed}
 
@@ -342,6 +369,7 @@ def _realtime(
     recorder: BusRecorder,
     n: int,
     period: float,
+    on_sample: Callable[[int], None] | None = None,
 ) -> dict[str, float]:
     starts: list[float] = []
     latencies: list[float] = []
@@ -373,6 +401,8 @@ def _realtime(
             late += 1
         recorder.drain()
         gateway.advance(k, lockstep=False, now=time.perf_counter())
+        if on_sample is not None:
+            on_sample(k)
     jitter = [abs((b - a) - period) for a, b in itertools.pairwise(starts)]
     timing: dict[str, float] = {"period_ms": period * 1e3, "late_answers": float(late)}
     timing.update({f"jitter_{k}": v for k, v in percentiles_ms(jitter).items()})

@@ -79,6 +79,7 @@ def run_closed_loop(
     fmi_version: int = 2,
     steps: int | None = None,
     plant_factory: Callable[[dict[str, float | int | bool]], PlantLike] | None = None,
+    on_sample: Callable[[int], None] | None = None,
 ) -> RunResult:
     """Run ``law`` on ``scenario`` in lockstep; returns the log and its metrics.
 
@@ -98,7 +99,8 @@ def run_closed_loop(
         from can_bridge.codec import Codec
 
         quantizer = Codec()
-    outcome = step_closed_loop(scenario, controller, plant_factory(params), n, quantizer)
+    outcome = step_closed_loop(scenario, controller, plant_factory(params), n, quantizer,
+                               on_sample)
     log, completed, failure = outcome.log, outcome.completed, outcome.failure
     columns = recorded_columns(log, failure)
     result = RunResult(

@@ -3,8 +3,10 @@
 ``deferred_interrupts()``: within the block the first SIGINT or SIGTERM only sets a flag; the
 loops call ``check_interrupt()`` at safe points (between samples), which raises
 KeyboardInterrupt there, so a signal can never land between receiving a frame and logging it.
-Every ``finally``/context manager that flushes and closes logs then runs as on any error. A
-second signal raises at once (for a loop stuck in a long wait) -- except inside ``shielded()``.
+Every ``finally``/context manager that flushes and closes logs then runs as on any error.
+Inside an ``interruptible()`` block (the sample loops and the waits in them) a second signal
+raises at once, for a loop stuck in a long wait; everywhere else -- setting up, and above all
+writing the results after the loop -- any number of further signals are only counted.
 
 ``shielded()``: the writing of results (run folder, log tails, controller shutdown). Any number
 of signals within it are only counted, never raised, so an impatient second or tenth Ctrl-C
@@ -26,6 +28,7 @@ _requested = threading.Event()
 _signum: list[int] = []
 _shield_depth = [0]
 _deferred_depth = [0]
+_interruptible_depth = [0]
 
 
 def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
@@ -33,7 +36,7 @@ def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
 
 
 def _defer(signum: int, frame: FrameType | None) -> None:
-    if _requested.is_set() and _shield_depth[0] == 0:
+    if _requested.is_set() and _interruptible_depth[0] > 0 and _shield_depth[0] == 0:
         raise KeyboardInterrupt(f"signal {signum} (second)")
     _signum.append(signum)
     _requested.set()
@@ -79,6 +82,16 @@ def terminate_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+@contextmanager
+def interruptible() -> Iterator[None]:
+    """Within the block (a sample loop) a second signal raises KeyboardInterrupt at once."""
+    _interruptible_depth[0] += 1
+    try:
+        yield
+    finally:
+        _interruptible_depth[0] -= 1
 
 
 @contextmanager

@@ -17,7 +17,7 @@ neither.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -26,7 +26,7 @@ import numpy as np
 from core.controller import Controller
 from core.error_model import reference_frame_errors
 from core.errors import CanloopError
-from core.interrupts import check_interrupt
+from core.interrupts import check_interrupt, interruptible
 from core.metrics import RunMetrics
 from core.runlog import SignalLog
 from core.scenario import Scenario
@@ -161,6 +161,7 @@ def step_closed_loop(
     plant: PlantLike,
     samples: int,
     quantizer: Quantizer | None = None,
+    on_sample: Callable[[int], None] | None = None,
 ) -> LoopOutcome:
     """Run ``samples`` samples of ``scenario`` (see the module docstring); closes the plant.
 
@@ -168,29 +169,12 @@ def step_closed_loop(
     early; what was recorded is kept and the outcome is marked not completed. Any other error
     is kept in ``failure`` with every sample recorded before it.
     """
-    reference = scenario.build_reference()
-    ts = scenario.ts
     log = SignalLog(samples)
     completed = False
     failure: Exception | None = None
     try:
-        for k in range(samples):
-            check_interrupt()
-            t = k * ts
-            meas = plant.measurement()
-            ref = reference.sample(k)
-            if quantizer is not None:
-                meas = quantizer.quantize_pose(meas)
-                ref = quantizer.quantize_reference(ref)
-            cmd = controller.step(meas, ref, ts)
-            internals = controller.internals
-            if quantizer is not None:  # what the controller node puts on the bus
-                cmd = quantizer.quantize_command(cmd, saturate=True)
-                quantized = quantizer.quantize_diagnostics(internals, saturate=True)
-                internals = {**internals, **quantized}
-            log.append(np.array(log_row(t, plant.truth(), meas, ref, cmd, internals)))
-            plant.set_command(cmd.steering_angle, cmd.speed)
-            plant.do_step(ts)
+        with interruptible():
+            _run_samples(scenario, controller, plant, samples, quantizer, on_sample, log)
         completed = True
     except KeyboardInterrupt:
         completed = False
@@ -199,3 +183,35 @@ def step_closed_loop(
     finally:
         close_plant(plant)
     return LoopOutcome(log, completed, failure)
+
+
+def _run_samples(
+    scenario: Scenario,
+    controller: Controller,
+    plant: PlantLike,
+    samples: int,
+    quantizer: Quantizer | None,
+    on_sample: Callable[[int], None] | None,
+    log: SignalLog,
+) -> None:
+    reference = scenario.build_reference()
+    ts = scenario.ts
+    for k in range(samples):
+        check_interrupt()
+        t = k * ts
+        meas = plant.measurement()
+        ref = reference.sample(k)
+        if quantizer is not None:
+            meas = quantizer.quantize_pose(meas)
+            ref = quantizer.quantize_reference(ref)
+        cmd = controller.step(meas, ref, ts)
+        internals = controller.internals
+        if quantizer is not None:  # what the controller node puts on the bus
+            cmd = quantizer.quantize_command(cmd, saturate=True)
+            quantized = quantizer.quantize_diagnostics(internals, saturate=True)
+            internals = {**internals, **quantized}
+        log.append(np.array(log_row(t, plant.truth(), meas, ref, cmd, internals)))
+        plant.set_command(cmd.steering_angle, cmd.speed)
+        plant.do_step(ts)
+        if on_sample is not None:  # progress display (the application's)
+            on_sample(k)

@@ -330,8 +330,8 @@ def test_sigterm_mid_run_keeps_a_complete_log(tmp_path: Path) -> None:
     folder = tmp_path / "run"
     log = folder / "bus.log"
     proc = subprocess.Popen([sys.executable, "-m", "canloop", "run", "--scenario", "paper",
-                             "--law", "lyapunov", "--mode", "realtime", "--rate",
-                             repr(SIGTERM_RATE), "--no-plots", "-o", str(folder)],
+                             "--law", "lyapunov", "--mode", "realtime", "--speedup",
+                             repr(SIGTERM_RATE * 0.1), "--no-plots", "-o", str(folder)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=REPO)  # fmt: skip
     try:

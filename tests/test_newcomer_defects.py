@@ -77,7 +77,8 @@ def test_any_number_of_ctrl_c_leaves_a_consistent_marked_partial_run(tmp_path: P
         time.sleep(0.02)
     _, err = proc.communicate()
     assert "Traceback" not in err
-    info = check_run_folder(out)  # run.json written
+    assert (out / "run.json").is_file(), (proc.returncode, err)
+    info = check_run_folder(out)
     columns = read_signals(out)
     check_rows(out, info, len(columns["t"]))
     for name in ("metrics.json", "metrics.md", "bench.json", "bus.log", "report.html"):
@@ -190,7 +191,9 @@ def test_aborted_frame_carries_the_time_of_its_sample(tmp_path: Path) -> None:
         (["sim", "--scenario", "paper", "--set", "seed=4294967296"], "must be <= 2147483647"),
         (["run", "--scenario", "paper", "--log", "x.txt"], "not a format `canloop replay` reads"),
         (["sim", "--scenario", "paper", "--set", "x0=5"], "x0: set by [initial_offset]"),
-        (["run", "--scenario", "paper", "--rate", "100"], "--rate paces real time"),
+        (["run", "--scenario", "paper", "--speedup", "10"], "--speedup paces real time"),
+        (["run", "--scenario", "paper", "--rate", "100"], "--rate is gone"),
+        (["run", "--scenario", "paper", "--bitrate", "250000"], "the virtual bus has no bit"),
         (["replay", "tests/data/golden/paper-lyapunov/bus.log", "--allow", "bogus"],
          "--allow bogus: not a defect reason"),
         (["sim", "--scenario", "/etc"], "is a directory, not a scenario file"),

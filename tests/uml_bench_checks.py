@@ -13,7 +13,7 @@ Checks (each records what it saw; the host-side tests assert on it):
   timing; a python-can receiver takes every frame (decoded afterwards through the bench's
   codec: CRC, counter, range; decoding inside the receive loop made it fall behind the player
   and the socket drop frames);
-- ``realtime_100``, ``realtime_10``: ``canloop run --mode realtime --rate R`` over vcan0;
+- ``realtime_100``, ``realtime_10``: ``canloop run --mode realtime --speedup R Ts`` over vcan0;
 - ``plant_watchdog``: ``canloop plant`` against an external ``canloop controller`` that is
   SIGKILLed after KILL_AFTER commands;
 - ``controller_watchdog``: a ``canloop controller`` process is fed FED_SAMPLES input samples
@@ -36,6 +36,7 @@ import can
 
 CHANNEL = "vcan0"
 SCENARIO = "paper"
+SCENARIO_TS = 0.1  # s: the Ts of SCENARIO
 LAWS = ("lyapunov", "smc")
 STEPS = 100  # samples per lockstep run (10 s of the paper's circuit)
 #: Real-time runs: rate [Hz] -> samples. At 100 Hz the controller's input watchdog is
@@ -142,8 +143,9 @@ def check_canplayer(work: Path) -> dict[str, object]:
 
 def check_realtime(work: Path, rate: float) -> dict[str, object]:
     folder = work / f"realtime-{rate:g}"
+    speedup = rate * SCENARIO_TS  # samples per second -> times faster than real time
     run = subprocess.run(canloop("run", *bench_args("smc", REALTIME_RUNS[rate], folder), "--mode",
-                                 "realtime", "--rate", repr(rate)),
+                                 "realtime", "--speedup", repr(speedup)),
                          capture_output=True, text=True, timeout=PROCESS_TIMEOUT)  # fmt: skip
     return {**completed(run, run.stdout, run.stderr), "folder": str(folder)}
 

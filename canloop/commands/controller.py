@@ -23,6 +23,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--law", choices=("lyapunov", "smc"), default="lyapunov")
     parser.add_argument("--interface", help="python-can interface (default: config)")
     parser.add_argument("--channel", help="channel, e.g. vcan0")
+    parser.add_argument("--bitrate", type=int, help="bit rate [bit/s] (default: config, else "
+                                                    "500000; not for socketcan/virtual)")
+    parser.add_argument("--fd", action="store_true", help="open the bus in CAN FD mode")
     parser.add_argument("--ts", type=float, default=0.1, help="sample period Ts [s]")
     parser.add_argument("--wheelbase", type=float, default=1.794, help="l [m] for eq. 25")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE")
@@ -50,7 +53,7 @@ def _main(args: argparse.Namespace) -> int:
     interface, channel = resolve_bus_config(args.interface, args.channel)
     if interface == "virtual":
         raise CanloopError("the virtual interface is in-process only; use `canloop run`")
-    bus = open_bus(interface, channel)
+    bus = open_bus(interface, channel, args.bitrate, args.fd)
     if args.stale_after is not None and args.stale_after <= 0:
         raise CanloopError("--stale-after must be positive")
     node = ControllerNode(controller, bus.send, args.ts, stale_after=args.stale_after,

@@ -20,6 +20,19 @@ def _format(value: object) -> str:
     return str(value)
 
 
+#: Units of the gains and numeric options (eqs. 8, 11-13 and the controllers' docstrings).
+UNITS = {
+    "lyapunov": {"k1": "1/s", "k2": "1/m^2", "k3": "1/s"},
+    "smc": {"k1": "1/s", "k2": "1/s", "k3": "m/s", "P1": "1/s", "Q1": "m/s^2", "P2": "1/s",
+            "Q2": "m/s^2", "boundary_layer": "m/s", "denominator_min": "m/s", "cos_min": "-"},
+    "*": {"steering_max": "rad", "guard_speed": "m/s", "speed_min": "m/s", "speed_max": "m/s"},
+}
+
+
+def unit_of(law: str, name: str) -> str:
+    return UNITS.get(law, {}).get(name) or UNITS["*"].get(name, "")
+
+
 def _main(args: argparse.Namespace) -> int:
     from controllers import lyapunov, sliding_mode
     from controllers.registry import LAWS, default_gains, default_options
@@ -37,12 +50,12 @@ def _main(args: argparse.Namespace) -> int:
         print(f"{law}: {doc}")
         print("  gains (--gain NAME=VALUE, all > 0):")
         for name, value in default_gains(law).items():
-            print(f"    {name:<16} {_format(value)}")
+            print(f"    {name:<16} {_format(value):<10} {unit_of(law, name)}")
         print("  options (--option NAME=VALUE):")
         for name, value in default_options(law).items():
             allowed = choices[law].get(name)
-            extra = f"   one of {', '.join(allowed)}" if allowed else ""
+            extra = f"one of {', '.join(allowed)}" if allowed else unit_of(law, name)
             if name == "steering_max" and isinstance(value, float):
-                extra = f"   rad (= {math.degrees(value):g} deg)"
-            print(f"    {name:<16} {_format(value)}{extra}")
+                extra = f"rad (= {math.degrees(value):g} deg)"
+            print(f"    {name:<16} {_format(value):<10} {extra}")
     return 0

@@ -9,10 +9,17 @@ bus log and ``bench.json`` (rejections, watchdogs, timing).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
-from canloop.commands.sim import add_run_arguments, announce_partial, overrides
+from canloop.commands.sim import (
+    add_run_arguments,
+    announce_partial,
+    emit,
+    overrides,
+    show_progress,
+)
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
 
@@ -20,12 +27,24 @@ from core.interrupts import deferred_interrupts
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--law", choices=("lyapunov", "smc"), default="lyapunov")
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
-    parser.add_argument("--interface", help="python-can interface (default: config or virtual)")
-    parser.add_argument("--channel", help="channel, e.g. vcan0 (default: config or private)")
-    parser.add_argument("--rate", type=float, help="real time: samples per second (default 1/Ts)")
+    parser.add_argument("--interface",
+                        help="python-can interface (default: python-can's config "
+                             "[CAN_INTERFACE, ~/can.conf], else virtual)")
+    parser.add_argument("--channel", help="channel, e.g. vcan0, PCAN_USBBUS1 (default: config "
+                                          "[CAN_CHANNEL], else a private virtual one)")
+    parser.add_argument("--bitrate", type=int,
+                        help="bit rate [bit/s] for adapters that set it (default: config "
+                             "[CAN_BITRATE], else 500000; socketcan: set by `ip link`)")
+    parser.add_argument("--fd", action="store_true",
+                        help="open the bus in CAN FD mode (the bench's frames stay classic)")
+    parser.add_argument("--speedup", type=float,
+                        help="real time only: run this many times faster than real time "
+                             "(sample period Ts / SPEEDUP; default 1 = true real time)")
+    parser.add_argument("--rate", type=float, help=argparse.SUPPRESS)  # replaced by --speedup
     parser.add_argument("--timeout", type=float, default=1.0,
                         help="lockstep: seconds to wait for the controller's answer")
-    parser.add_argument("--log", type=Path, help="bus log (.log candump [default], .blf, .asc)")
+    parser.add_argument("--log", type=Path,
+                        help="bus log: .log (candump, the default bus.log), .blf, .asc, .mf4")
     parser.add_argument("-o", "--out", type=Path, help="run folder (default runs/<stamp>-...)")
 
 
@@ -40,17 +59,23 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 def run_bench_command(args: argparse.Namespace) -> int:
     """Shared by ``run`` and ``plant`` (which waits for an external controller)."""
     from canloop.bench import BenchOptions, BenchResult, run_bench
+    from canloop.progress import sample_bar
     from canloop.report import default_run_dir, write_run
     from canloop.scenarios import load_scenario
-    from canloop.sim import RunAbortedError
+    from canloop.sim import RunAbortedError, sample_count
     from core.metrics import metrics_text
     from core.runlog import BUS_LOG_SUFFIXES, prepare_run_folder
 
     gains, options, plant = overrides(args)
-    if args.rate is not None and args.rate <= 0:
-        raise CanloopError("--rate must be positive")
-    if args.rate is not None and args.mode != "realtime":
-        raise CanloopError("--rate paces real time: it needs --mode realtime")
+    if args.rate is not None:
+        raise CanloopError("--rate is gone: real time runs at the scenario's own Ts; use "
+                           "--speedup N to run N times faster than real time")
+    if args.speedup is not None and not (math.isfinite(args.speedup) and args.speedup > 0):
+        raise CanloopError("--speedup must be a positive number")
+    if args.speedup is not None and args.mode != "realtime":
+        raise CanloopError("--speedup paces real time: it needs --mode realtime")
+    if args.bitrate is not None and args.bitrate <= 0:
+        raise CanloopError("--bitrate must be positive")
     if args.timeout <= 0:
         raise CanloopError("--timeout must be positive")
     if args.log is not None and args.log.suffix.lower() not in BUS_LOG_SUFFIXES:
@@ -59,14 +84,17 @@ def run_bench_command(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     folder = prepare_run_folder(args.out) if args.out else default_run_dir(scenario.name,
                                                                            args.law)
-    bench = BenchOptions(
-        mode=args.mode, interface=args.interface, channel=args.channel,
-        log_path=args.log or folder / "bus.log", timeout=args.timeout,
-        period=1.0 / args.rate if args.rate else None,
-        separate_process=None if args.spawn_controller else True,
-        spawn_controller=args.spawn_controller,
-    )  # fmt: skip
-    with deferred_interrupts():
+    total = sample_count(scenario, args.steps)
+    period = scenario.ts / (args.speedup or 1.0)
+    with deferred_interrupts(), sample_bar(total, f"run {args.law} ({args.mode})",
+                                           show_progress(args)) as on_sample:
+        bench = BenchOptions(
+            mode=args.mode, interface=args.interface, channel=args.channel,
+            log_path=args.log or folder / "bus.log", timeout=args.timeout,
+            period=period, separate_process=None if args.spawn_controller else True,
+            spawn_controller=args.spawn_controller, on_sample=on_sample,
+            bitrate=args.bitrate, fd=args.fd,
+        )  # fmt: skip
         try:
             result = run_bench(scenario, args.law, bench, gains=gains, options=options,
                                plant_overrides=plant, fmi_version=args.fmi_version,
@@ -82,11 +110,22 @@ def run_bench_command(args: argparse.Namespace) -> int:
         write_run(folder, result.run, plots=not args.no_plots,
                   extra={"bench.json": result.summary()})
     mode = "lockstep" if args.mode == "lockstep" else "real time"
-    print(f"{scenario.name}, {args.law}: CAN-quantized run over {result.interface} ({mode}); "
-          "the README's tables are the unquantized `canloop sim` (scripts/reproduce-results)")
-    print(metrics_text({args.law: result.run.metrics}), end="")
-    _print_summary(result.summary())
-    print(f"run folder: {folder}")
+    if args.mode == "realtime" and args.speedup not in (None, 1.0):
+        mode += f" x{args.speedup:g}"
+
+    def text() -> None:
+        print(f"{scenario.name}, {args.law}: CAN-quantized run over {result.interface} "
+              f"({mode}); the README's tables are the unquantized `canloop sim` "
+              "(scripts/reproduce-results)")
+        print(metrics_text({args.law: result.run.metrics}), end="")
+        _print_summary(result.summary())
+        print(f"run folder: {folder}")
+
+    emit(args, {"command": "run", "scenario": scenario.name, "law": args.law,
+                "quantized": True, "mode": args.mode, "speedup": args.speedup or 1.0,
+                "completed": result.run.completed, "samples": result.run.metrics.samples,
+                "metrics": result.run.metrics.as_dict(), "bench": result.summary(),
+                "run_folder": folder}, text)  # fmt: skip
     if not result.run.completed:
         print("canloop: run interrupted; partial results and the bus log were written",
               file=sys.stderr)

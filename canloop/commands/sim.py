@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from canloop.options import numeric, parse_assignments
@@ -27,6 +30,42 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, help="stop after this many samples")
     parser.add_argument("--fmi-version", type=int, choices=(2, 3), default=2)
     parser.add_argument("--no-plots", action="store_true", help="skip the PNGs")
+    add_output_arguments(parser)
+
+
+def add_output_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--json`` and ``--quiet``, for every command that prints results."""
+    parser.add_argument("--json", action="store_true",
+                        help="print the results as one JSON document on stdout")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="no progress bars and no tables (errors and --json still print)")
+
+
+def emit(args: argparse.Namespace, payload: dict, text: Callable[[], None]) -> None:
+    """Print ``payload`` as JSON (--json), else the human text (nothing with --quiet)."""
+    if getattr(args, "json", False):
+        print(json.dumps(json_safe(payload), indent=2))
+    elif not getattr(args, "quiet", False):
+        text()
+
+
+def json_safe(value: object) -> object:
+    """NaN/inf -> null, tuples -> lists, paths -> strings: strict JSON for other tools."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def show_progress(args: argparse.Namespace) -> bool:
+    from canloop.progress import enabled
+
+    return enabled(getattr(args, "quiet", False))
 
 
 def overrides(args: argparse.Namespace) -> tuple[dict, dict, dict]:
@@ -58,20 +97,24 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
+    from canloop.progress import sample_bar
     from canloop.report import default_run_dir, write_run
     from canloop.scenarios import load_scenario
-    from canloop.sim import RunAbortedError, run_closed_loop
+    from canloop.sim import RunAbortedError, run_closed_loop, sample_count
     from core.runlog import prepare_run_folder
 
     gains, options, plant = overrides(args)
     scenario = load_scenario(args.scenario)
+    total = sample_count(scenario, args.steps)
     out = prepare_run_folder(args.out) if args.out else default_run_dir(scenario.name, args.law)
     with deferred_interrupts():
         try:
-            result = run_closed_loop(
-                scenario, args.law, gains=gains, options=options, plant_overrides=plant,
-                quantize=args.quantize, fmi_version=args.fmi_version, steps=args.steps,
-            )  # fmt: skip
+            with sample_bar(total, f"sim {args.law}", show_progress(args)) as on_sample:
+                result = run_closed_loop(
+                    scenario, args.law, gains=gains, options=options, plant_overrides=plant,
+                    quantize=args.quantize, fmi_version=args.fmi_version, steps=args.steps,
+                    on_sample=on_sample,
+                )  # fmt: skip
         except RunAbortedError as aborted:  # keep what was recorded, then report
             folder = write_run(out, aborted.result, plots=not args.no_plots)  # type: ignore[arg-type]
             raise CanloopError(f"{aborted} (partial run in {folder})") from None
@@ -80,9 +123,16 @@ def _main(args: argparse.Namespace) -> int:
         announce_partial(result.completed)
         folder = write_run(out, result, plots=not args.no_plots)
     kind = "CAN-quantized sim" if args.quantize else "unquantized sim (no CAN resolutions)"
-    print(f"{scenario.name}, {args.law}: {kind}")
-    print(metrics_text({args.law: result.metrics}), end="")
-    print(f"run folder: {folder}")
+
+    def text() -> None:
+        print(f"{scenario.name}, {args.law}: {kind}")
+        print(metrics_text({args.law: result.metrics}), end="")
+        print(f"run folder: {folder}")
+
+    emit(args, {"command": "sim", "scenario": scenario.name, "law": args.law,
+                "quantized": args.quantize, "completed": result.completed,
+                "samples": result.metrics.samples, "metrics": result.metrics.as_dict(),
+                "run_folder": folder}, text)  # fmt: skip
     if not result.completed:
         print("canloop: run interrupted; partial results written", file=sys.stderr)
         return 130
