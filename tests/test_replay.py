@@ -157,8 +157,9 @@ def test_gain_override_fails_with_first_divergence(capsys: pytest.CaptureFixture
     assert recorded.command.steering_angle != replayed.command.steering_angle
     line = next(line for line in out.splitlines() if line.startswith("first divergence:"))
     assert f"sample {first.index} (t = {first.time:.3f} s, counter {first.counter})" in line
-    assert (f"ControlCommand.SteeringAngleCmd recorded {recorded.command.steering_angle:.6g} rad, "
-            f"replayed {replayed.command.steering_angle:.6g} rad") in line  # fmt: skip
+    deg = math.degrees  # angles are shown in degrees (the DBC and the log stay in rad)
+    assert (f"ControlCommand.SteeringAngleCmd recorded {deg(recorded.command.steering_angle):.6g} "
+            f"deg, replayed {deg(replayed.command.steering_angle):.6g} deg") in line  # fmt: skip
     assert "result: FAIL" in out
 
 
@@ -218,7 +219,7 @@ def test_two_steps_off_fail_the_default_tolerance(tmp_path: Path,
     log = shifted_command_log(tmp_path, sample=7, steering_shift=2e-4)
     code, out, _ = run_cli(capsys, str(log), "--tolerance")
     assert code == 1
-    assert "sample 7" in out and "delta -0.0002" in out
+    assert "sample 7" in out and f"delta {math.degrees(-2e-4):+.6g} deg" in out
     code, _, _ = run_cli(capsys, str(log), "--tolerance", "SteeringAngleCmd=2e-4")
     assert code == 0
 
@@ -259,7 +260,8 @@ def test_what_if_law_prints_metric_deltas(capsys: pytest.CaptureFixture[str]) ->
         for msg in can.LogReader(str(PAPER_LYAPUNOV)) if msg.arbitration_id == 0x100
     ])  # fmt: skip
     rate = np.diff(steering) / 0.1
-    assert recorded_rate == pytest.approx(math.sqrt(np.mean(rate**2)), rel=1e-5)
+    assert "rms_steering_rate [deg/s]" in row  # shown in degrees
+    assert recorded_rate == pytest.approx(math.degrees(math.sqrt(np.mean(rate**2))), rel=1e-5)
     chatter = next(line for line in out.splitlines() if line.startswith("chattering_index"))
     assert float(chatter.split()[1]) == pytest.approx(chattering_index(steering, 0.1), rel=1e-5)
 
@@ -436,7 +438,7 @@ def test_unreadable_log_fails_in_one_line(tmp_path: Path, capsys: pytest.Capture
     (["/nonexistent/bus.log"], "no such log file"),
     ([str(PAPER_LYAPUNOV), "--onto", "virtual:x"], "in-process only"),
     ([str(PAPER_LYAPUNOV), "--onto", "vcan0"], "IFACE:CHANNEL"),
-    ([str(PAPER_LYAPUNOV), "--report", "x.txt"], ".md or .json"),
+    ([str(PAPER_LYAPUNOV), "--report", "x.txt"], ".md, .json or .html"),
     ([str(PAPER_LYAPUNOV), "--gain", "k9=1"], "unknown gain 'k9'"),
     ([str(PAPER_LYAPUNOV), "--ts", "0"], "--ts must be"),
 ])  # fmt: skip

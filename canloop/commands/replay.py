@@ -1,4 +1,9 @@
-"""``canloop replay LOG``: regression-test a controller against a recorded CAN bus log.
+"""``canloop replay LOG|DIR ...``: regression-test a controller against recorded CAN bus logs.
+
+One log prints the full summary; several logs (or folders, searched for bus logs with
+replayable suffixes) form a suite, in the manner of openpilot's process replay: one line per
+log, ``--junit FILE`` for CI, ``--report x.html`` for people, and ``--update-golden`` to
+re-record the logs' answers on purpose after an intended change.
 
 Feeds the recorded plant side (pose, reference, bench frames) into a fresh controller -- in
 this process as fast as possible, or with ``--onto IFACE:CHANNEL`` onto a live bus where a
@@ -7,7 +12,7 @@ bit-exact by default, physical values with ``--tolerance``. The controller comes
 run.json beside the log (law, gains, options, wheelbase, Ts); ``--law``/``--gain``/``--option``
 override it (a what-if study: a table of command-metric deltas is printed).
 
-Exit: 0 all match, 1 a divergence (the first one is printed), 2 the log cannot be trusted
+Exit: 0 all match, 1 a divergence (the first one is printed), 2 a log cannot be trusted
 (corrupt, truncated, E2E failures, missing frames or commands, another DBC) or a usage error.
 """
 
@@ -20,7 +25,6 @@ from pathlib import Path
 
 from canloop.options import numeric, parse_assignments
 from core.errors import CanloopError
-from core.interrupts import terminate_as_interrupt
 
 RUN_JSON = "run.json"
 
@@ -29,9 +33,10 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("replay", help="replay a CAN log into a controller and compare",
                                    description=__doc__,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("log", type=Path, help="bus log (.log candump, .blf, .asc, ...)")
+    parser.add_argument("logs", nargs="+", type=Path, metavar="LOG",
+                        help="bus logs (.log candump, .blf, .asc, .mf4) or folders holding them")
     parser.add_argument("--run-json", type=Path,
-                        help="the recording's run.json (default: run.json beside the log)")
+                        help="the recording's run.json (one log only; default: beside the log)")
     parser.add_argument("--law", choices=("lyapunov", "smc"),
                         help="controller law (default: the recording's)")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE", help="gain override")
@@ -42,20 +47,34 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="sample period [s] (default: run.json, else BenchControl)")
     parser.add_argument("--tolerance", action="append", nargs="?", const="",
                         metavar="SIGNAL=VALUE",
-                        help="compare physical values; alone: every signal within its DBC "
-                             "resolution; SIGNAL=VALUE sets one (repeatable)")
-    parser.add_argument("--report", type=Path, help="full diff (.md or .json) + PNG beside it")
+                        help="compare physical values (DBC units: rad, m, m/s); alone: every "
+                             "signal within its DBC resolution; SIGNAL=VALUE sets one "
+                             "(repeatable)")
+    parser.add_argument("--ignore-signal", action="append", default=[], metavar="NAME",
+                        help="leave this answer signal out of the comparison (repeatable)")
+    parser.add_argument("--report", type=Path,
+                        help="full diff: .md or .json (one log) + PNG beside it, or .html "
+                             "(any number of logs)")
+    parser.add_argument("--junit", type=Path, metavar="FILE",
+                        help="write a JUnit XML file: one test case per log")
+    parser.add_argument("--update-golden", action="store_true",
+                        help="re-record each log's answers with this controller (and its "
+                             "run.json's law/gains/options), on purpose")
     parser.add_argument("--onto", metavar="IFACE:CHANNEL",
-                        help="timed replay onto a live bus, e.g. socketcan:vcan0")
+                        help="timed replay onto a live bus, e.g. socketcan:vcan0 (one log)")
     parser.add_argument("--speed", type=float, default=1.0,
                         help="--onto: play this many times faster than recorded")
     parser.add_argument("--allow", action="append", default=[], metavar="REASON",
                         help="a defect reason that does not fail the replay (repeatable)")
+    parser.add_argument("--json", action="store_true",
+                        help="print the results as one JSON document on stdout")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="only the per-log lines of a suite (and errors)")
     parser.set_defaults(func=_main)  # fmt: skip
 
 
-def _load_run_json(args: argparse.Namespace) -> tuple[dict, Path | None]:
-    path = args.run_json if args.run_json is not None else args.log.parent / RUN_JSON
+def _load_run_json(args: argparse.Namespace, log: Path) -> tuple[dict, Path | None]:
+    path = args.run_json if args.run_json is not None else log.parent / RUN_JSON
     if not path.is_file():
         if args.run_json is not None:
             raise CanloopError(f"{path}: no such run.json")
@@ -77,14 +96,15 @@ def _table(run: dict, key: str, path: Path | None) -> dict:
     return value
 
 
-def resolve_config(args: argparse.Namespace, bench_period: float | None) -> tuple[dict, bool]:
+def resolve_config(args: argparse.Namespace, bench_period: float | None,
+                   log: Path) -> tuple[dict, bool]:  # fmt: skip
     """(controller config, what-if?) from run.json and the command line."""
-    run, path = _load_run_json(args)
+    run, path = _load_run_json(args, log)
     recorded_law = run.get("law")
     law = args.law or recorded_law
     if law is None:
         if path is None:
-            raise CanloopError(f"{args.log}: no run.json beside the log; give --law")
+            raise CanloopError(f"{log}: no run.json beside the log; give --law")
         raise CanloopError(f"{path}: records no law; give --law")
     from canloop.sim import wheelbase_of
 
@@ -99,7 +119,7 @@ def resolve_config(args: argparse.Namespace, bench_period: float | None) -> tupl
     wheelbase = recorded_wheelbase if args.wheelbase is None else args.wheelbase
     ts = args.ts if args.ts is not None else run.get("ts", bench_period)
     if ts is None:
-        raise CanloopError(f"{args.log}: no sample period in run.json or BenchControl; give --ts")
+        raise CanloopError(f"{log}: no sample period in run.json or BenchControl; give --ts")
     for name, value in (("--ts", ts), ("--wheelbase", wheelbase)):
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
             raise CanloopError(f"{name} must be a positive number, got {value!r}")
@@ -131,81 +151,6 @@ def _bus_spec(text: str) -> tuple[str, str]:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from can_bridge.bus import open_bus, resolve_bus_config
-    from can_bridge.codec import Codec
-    from can_bridge.logs import read_log
-    from can_bridge.sample_table import replayed_table, sample_table
-    from canloop.replay.compare import compare_tables, resolve_tolerances
-    from canloop.replay.driver import replay_offline, replay_onto
-    from canloop.replay.report import (
-        DEFAULT_ALLOWED,
-        ReplayResult,
-        summary_lines,
-        untrusted_message,
-        write_report,
-    )
-    from controllers.registry import make_controller
+    from canloop.replay.suite import run_suite
 
-    if not (math.isfinite(args.speed) and args.speed > 0):
-        raise CanloopError("--speed must be a positive number")
-    if args.report is not None and args.report.suffix.lower() not in (".md", ".json"):
-        raise CanloopError(f"--report {args.report}: use a .md or .json file name")
-    from canloop.replay.report import known_reasons
-
-    unknown = [reason for reason in args.allow if reason not in known_reasons()]
-    if unknown:
-        raise CanloopError(f"--allow {unknown[0]}: not a defect reason; valid: "
-                           + ", ".join(known_reasons()))
-    codec = Codec()
-    try:
-        tolerances = _tolerances(args.tolerance)
-        if tolerances is not None:
-            tolerances = resolve_tolerances(codec, tolerances)
-    except ValueError as error:
-        raise CanloopError(str(error)) from None
-    log = read_log(args.log)
-    recorded = sample_table(log.frames)
-    target, controller_errors = "offline", []
-    with terminate_as_interrupt():
-        if args.onto is None:
-            config, what_if = resolve_config(args, recorded.sample_period)
-            try:
-                controller = make_controller(config["law"], wheelbase=config["wheelbase"],
-                                             gains=config["gains"], options=config["options"])
-            except (ValueError, TypeError) as error:
-                raise CanloopError(f"controller ({config['source']}): {error}") from None
-            offline = replay_offline(log.frames, controller, config["ts"])
-            replayed_frames, controller_errors = offline.frames, offline.controller_errors
-        else:
-            interface, channel = resolve_bus_config(*_bus_spec(args.onto))
-            target, what_if = f"{interface}:{channel}", False
-            ts = args.ts or recorded.sample_period or 0.1
-            config = {"law": "live controller", "source": f"process on {target}", "ts": ts}
-            player = open_bus(interface, channel)
-            try:
-                capture = open_bus(interface, channel)
-                try:
-                    replayed_frames = replay_onto(log.frames, player, capture, speed=args.speed)
-                finally:
-                    capture.shutdown()
-            finally:
-                player.shutdown()  # fmt: skip
-    replayed = replayed_table(replayed_frames)
-    result = ReplayResult(
-        log=log, recorded=recorded, replayed=replayed,
-        comparison=compare_tables(recorded, replayed, tolerances, codec),
-        config=config, ts=float(config["ts"]), what_if=what_if, target=target,
-        controller_errors=controller_errors,
-    )  # fmt: skip
-    allowed = DEFAULT_ALLOWED | set(args.allow)
-    print("\n".join(summary_lines(result, allowed)))
-    if args.report is not None:
-        try:
-            written = write_report(args.report, result, allowed)
-        except OSError as error:
-            raise CanloopError(f"cannot write report {args.report}: {error}") from None
-        print("report: " + ", ".join(str(p) for p in written))
-    code = result.exit_code(allowed)
-    if code == 2:
-        raise CanloopError(untrusted_message(result, allowed))
-    return code
+    return run_suite(args)

@@ -106,6 +106,13 @@ def answer_signals(codec: Codec) -> dict[str, str]:
     }
 
 
+def comparable_signals(codec: Codec) -> list[str]:
+    """Every answer signal a replay compares: data signals, then each frame's CRC/counter."""
+    e2e = [name + suffix for name in _answer_messages(codec)
+           for suffix in (CRC_SUFFIX, COUNTER_SUFFIX)]  # fmt: skip
+    return [*answer_signals(codec), *e2e]
+
+
 def _answer_messages(codec: Codec) -> list[str]:
     """ControlCommand, ControllerErrors, ControllerSurfaces (DBC order within a kind)."""
     return [name for kind in ANSWER_KINDS for name in codec.messages_of(kind)]
@@ -159,8 +166,10 @@ def _frame_diffs(
     recorded: can.Message | None,
     replayed: can.Message | None,
     tolerances: Mapping[str, float] | None,
+    ignore: frozenset[str] = frozenset(),
 ) -> list[SignalDiff]:
-    """Differing signals of one message; bit-exact when ``tolerances`` is None."""
+    """Differing signals of one message; bit-exact when ``tolerances`` is None. Signals in
+    ``ignore`` are left out -- and with them the message's CRC, which covers them."""
     if recorded is None and replayed is None:
         return []
     bit_exact = tolerances is None
@@ -174,6 +183,8 @@ def _frame_diffs(
     signals = [s.name for s in codec.message(name).signals if s.name not in e2e_signals]
     if tolerances is None:  # bit-exact: the E2E bytes too, after the data signals
         signals += e2e_signals
+    if ignore.intersection(signals):
+        signals = [s for s in signals if s not in ignore and s != name + CRC_SUFFIX]
     diffs = []
     for signal in signals:
         a = None if rec is None else float(rec[signal])
@@ -202,8 +213,10 @@ def compare_tables(
     replayed: SampleTable,
     tolerances: Mapping[str, float] | None = None,
     codec: Codec | None = None,
+    ignore: frozenset[str] = frozenset(),
 ) -> Comparison:
-    """Outcome of every sample of either table (matched by sample index)."""
+    """Outcome of every sample of either table (matched by sample index); the signals in
+    ``ignore`` are not compared (see ``_frame_diffs``)."""
     codec = codec if codec is not None else Codec()
     names = _answer_messages(codec)
     by_id = {codec.message(name).frame_id: name for name in names}
@@ -222,7 +235,7 @@ def compare_tables(
                 diff
                 for name in names
                 for diff in _frame_diffs(
-                    codec, name, rec_frames.get(name), rep_frames.get(name), tolerances
+                    codec, name, rec_frames.get(name), rep_frames.get(name), tolerances, ignore
                 )
             )
             outcome = Outcome.MISMATCH if diffs else Outcome.MATCH

@@ -120,14 +120,25 @@ class ReplayResult:
 # --- text ---------------------------------------------------------------------------------------
 
 
+def _shown(value: float, unit: str) -> tuple[float, str]:
+    """Angles for people: rad -> deg (the logs and the DBC stay in rad)."""
+    return (math.degrees(value), "deg") if unit == "rad" else (value, unit)
+
+
 def _value(value: float | None, unit: str) -> str:
-    return "missing" if value is None else f"{value:.6g}{' ' + unit if unit else ''}"
+    if value is None:
+        return "missing"
+    shown, unit = _shown(value, unit)
+    return f"{shown:.6g}{' ' + unit if unit else ''}"
 
 
 def describe_diff(diff: SignalDiff) -> str:
     text = (f"{diff.message}.{diff.signal} recorded {_value(diff.recorded, diff.unit)}, "
             f"replayed {_value(diff.replayed, diff.unit)}")  # fmt: skip
-    return text if diff.delta is None else f"{text} (delta {diff.delta:+.6g})"
+    if diff.delta is None:
+        return text
+    delta, unit = _shown(diff.delta, diff.unit)
+    return f"{text} (delta {delta:+.6g}{' ' + unit if unit else ''})"
 
 
 def describe_divergence(sample: SampleComparison) -> str:
@@ -183,10 +194,13 @@ def metric_table_text(result: ReplayResult) -> list[str]:
     """The what-if table: recorded vs replayed command figures and their difference."""
     rows = [f"{'command metric':<28}{'recorded':>14}{'replayed':>14}{'delta':>14}"]
     for m in result.metric_deltas():
-        head = f"{m.name} [{m.unit}]" if m.unit else m.name
-        rows.append(f"{head:<28}{m.recorded:>14.6g}{m.replayed:>14.6g}{m.delta:>+14.6g}")
+        scale, unit = (180.0 / math.pi, "deg" + m.unit[3:]) if m.unit.startswith("rad") else (
+            1.0, m.unit)
+        head = f"{m.name} [{unit}]" if unit else m.name
+        rows.append(f"{head:<28}{m.recorded * scale:>14.6g}{m.replayed * scale:>14.6g}"
+                    f"{m.delta * scale:>+14.6g}")
     diffs = result.max_abs_differences()
-    rows.append(f"max |delta steering| {diffs['steering']:.6g} rad, "
+    rows.append(f"max |delta steering| {math.degrees(diffs['steering']):.6g} deg, "
                 f"max |delta speed| {diffs['speed']:.6g} m/s")  # fmt: skip
     return rows
 
@@ -263,7 +277,9 @@ def _markdown(result: ReplayResult, plot: Path | None, allowed: Iterable[str]) -
         cells = [_cell(row[k]) for k in ("recorded", "replayed", "delta")]
         lines.append(f"| {row['metric']} | {row['unit']} | " + " | ".join(cells) + " |")
     diffs = data["max_abs_differences"]
-    lines += ["", f"max |delta steering| {_cell(diffs['steering'])} rad, "
+    steering = diffs["steering"]
+    steering_deg = None if steering is None else math.degrees(steering)
+    lines += ["", f"max |delta steering| {_cell(steering_deg)} deg, "
               f"max |delta speed| {_cell(diffs['speed'])} m/s", ""]  # fmt: skip
     if plot is not None:
         lines += [f"![recorded vs replayed commands]({plot.name})", ""]
