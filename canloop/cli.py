@@ -12,6 +12,50 @@ import sys
 from canloop import __version__
 from core.errors import CanloopError
 
+_NO_HELP = "\x00"  # placeholder help of an option given none: only its default is shown
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Descriptions as written; every option with a default says it: ``(default: X)``."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = "" if action.help == _NO_HELP else (action.help or "")
+        default = action.default
+        if ("%(default)" in text or default in (None, False, argparse.SUPPRESS, [])
+                or not action.option_strings or text == argparse.SUPPRESS):
+            return text
+        return f"{text} (default: %(default)s)".strip()
+
+
+def _with_formatter(subparsers: argparse._SubParsersAction) -> None:
+    """Give every subcommand parser (and theirs) the HelpFormatter unless it sets its own."""
+    original = subparsers.add_parser
+
+    def add_parser(name: str, **kwargs: object) -> argparse.ArgumentParser:
+        if kwargs.get("formatter_class") in (None, argparse.RawDescriptionHelpFormatter,
+                                             argparse.ArgumentDefaultsHelpFormatter):
+            kwargs["formatter_class"] = HelpFormatter
+        parser = original(name, **kwargs)
+        nested = parser.add_subparsers
+        add_argument = parser.add_argument
+
+        def add_argument_with_help(*args: object, **kw: object) -> argparse.Action:
+            if kw.get("help") is None and kw.get("default") not in (None, False):
+                kw["help"] = _NO_HELP  # argparse prints nothing for an option without help
+            return add_argument(*args, **kw)  # type: ignore[arg-type]
+
+        parser.add_argument = add_argument_with_help  # type: ignore[method-assign]
+
+        def add_subparsers(**kw: object) -> argparse._SubParsersAction:
+            action = nested(**kw)
+            _with_formatter(action)
+            return action
+
+        parser.add_subparsers = add_subparsers  # type: ignore[method-assign]
+        return parser
+
+    subparsers.add_parser = add_parser  # type: ignore[method-assign]
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -20,6 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"canloop {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    _with_formatter(subparsers)
     import canloop.commands as commands
 
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from canloop.commands.sim import add_run_arguments, overrides
+from canloop.commands.sim import add_run_arguments, emit, overrides, show_progress
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
 
@@ -23,10 +23,12 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
+    from canloop.progress import sample_bar
     from canloop.report import default_run_dir, write_run
     from canloop.scenarios import load_scenario
-    from canloop.sim import RunAbortedError, run_closed_loop
+    from canloop.sim import RunAbortedError, run_closed_loop, sample_count
     from core.metrics import metrics_markdown, metrics_text
+    from core.runlog import prepare_run_folder
 
     gains, options, plant = overrides(args)
     laws = [law.strip() for law in args.laws.split(",") if law.strip()]
@@ -37,15 +39,17 @@ def _main(args: argparse.Namespace) -> int:
         raise CanloopError(f"--laws names {', '.join(repeated)} more than once (each law runs "
                            "once; its folder is named after it)")
     scenario = load_scenario(args.scenario)
-    out = args.out or default_run_dir(scenario.name, "compare")
+    out = prepare_run_folder(args.out) if args.out else default_run_dir(scenario.name, "compare")
     results = {}
+    total = sample_count(scenario, args.steps)
     with deferred_interrupts():
         for law in laws:
             try:
-                result = run_closed_loop(
-                    scenario, law, gains=gains, options=options, plant_overrides=plant,
-                    fmi_version=args.fmi_version, steps=args.steps,
-                )  # fmt: skip
+                with sample_bar(total, f"compare {law}", show_progress(args)) as on_sample:
+                    result = run_closed_loop(
+                        scenario, law, gains=gains, options=options, plant_overrides=plant,
+                        fmi_version=args.fmi_version, steps=args.steps, on_sample=on_sample,
+                    )  # fmt: skip
             except RunAbortedError as aborted:
                 folder = write_run(out / law, aborted.result, plots=not args.no_plots)  # type: ignore[arg-type]
                 raise CanloopError(f"{law}: {aborted} (partial run in {folder})") from None
@@ -62,8 +66,11 @@ def _main(args: argparse.Namespace) -> int:
         from canloop.plots import plot_runs
 
         plot_runs({law: r.columns for law, r in results.items()}, out / "plots", title)
-    print(metrics_text(table), end="")
-    print(f"comparison: {out / 'comparison.md'}")
+    emit(args, {"command": "compare", "scenario": scenario.name, "quantized": False,
+                "laws": {law: {"completed": r.completed, "metrics": r.metrics.as_dict(),
+                               "run_folder": out / law} for law, r in results.items()},
+                "comparison": out / "comparison.md"},
+         lambda: print(metrics_text(table) + f"comparison: {out / 'comparison.md'}"))
     if not all(r.completed for r in results.values()) or len(results) < len(laws):
         print("canloop: comparison interrupted; partial results written", file=sys.stderr)
         return 130

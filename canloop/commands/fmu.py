@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 from pathlib import Path
 
@@ -18,6 +19,7 @@ def _versions(choice: str) -> tuple[int, ...]:
 def _build(args: argparse.Namespace) -> int:
     from fmu.build import BuildError, build_fmu, cached_fmu_path, ensure_fmu
 
+    written: list[dict[str, object]] = []
     for version in _versions(args.fmi_version):
         try:
             path = (
@@ -27,7 +29,11 @@ def _build(args: argparse.Namespace) -> int:
             )
         except BuildError as error:
             raise CanloopError(str(error).splitlines()[0]) from error
-        print(f"FMI {version}.0: {path}")
+        written.append({"fmi_version": version, "path": str(path)})
+        if not args.json:
+            print(f"FMI {version}.0: {path}")
+    if args.json:
+        print(json.dumps({"fmus": written}, indent=2))
     return 0
 
 
@@ -44,6 +50,17 @@ def _info(args: argparse.Namespace) -> int:
     from fmu.variables import VARIABLES, value_reference
 
     version = int(args.fmi_version)
+    if args.json:
+        print(json.dumps({
+            "model_identifier": model_description.MODEL_IDENTIFIER, "fmi_version": version,
+            "guid": model_description.instantiation_token(),
+            "description": model_description.MODEL_DESCRIPTION,
+            "variables": [{"vr": value_reference(v.name), "name": v.name, "kind": v.kind,
+                           "causality": v.causality, "unit": v.unit, "start": v.start,
+                           "min": v.min, "max": v.max, "description": v.description}
+                          for v in VARIABLES],
+        }, indent=2))  # fmt: skip
+        return 0
     print(
         f"{model_description.MODEL_IDENTIFIER} (FMI {version}.0 co-simulation), "
         f"token {model_description.instantiation_token()}"
@@ -77,6 +94,7 @@ def _export(args: argparse.Namespace) -> int:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise CanloopError(f"cannot create {out_dir}: {error.strerror}") from error
+    written: list[dict[str, object]] = []
     for version in _versions(args.fmi_version):
         try:
             source = ensure_fmu(version)
@@ -84,7 +102,11 @@ def _export(args: argparse.Namespace) -> int:
             raise CanloopError(str(error).splitlines()[0]) from error
         target = out_dir / source.name
         shutil.copyfile(source, target)
-        print(f"FMI {version}.0: {target}")
+        written.append({"fmi_version": version, "path": str(target)})
+        if not args.json:
+            print(f"FMI {version}.0: {target}")
+    if args.json:
+        print(json.dumps({"fmus": written}, indent=2))
     return 0
 
 
@@ -96,13 +118,16 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     build = commands.add_parser("build", help="compile the FMU(s) into the cache")
     build.add_argument("--fmi-version", choices=_VERSION_CHOICES, default="all")
     build.add_argument("--force", action="store_true", help="rebuild even if cached")
+    build.add_argument("--json", action="store_true", help="print one JSON document")
     build.set_defaults(func=_build)
 
     info = commands.add_parser("info", help="list the FMU's variables and parameters")
     info.add_argument("--fmi-version", choices=("2", "3"), default="2")
+    info.add_argument("--json", action="store_true", help="print one JSON document")
     info.set_defaults(func=_info)
 
     export = commands.add_parser("export", help="write the FMU(s) for other FMI tools")
     export.add_argument("-o", "--output", required=True, help="output directory")
     export.add_argument("--fmi-version", choices=_VERSION_CHOICES, default="all")
+    export.add_argument("--json", action="store_true", help="print one JSON document")
     export.set_defaults(func=_export)
