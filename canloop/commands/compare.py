@@ -44,6 +44,7 @@ def _main(args: argparse.Namespace) -> int:
     total = sample_count(scenario, args.steps)
     with deferred_interrupts():
         for law in laws:
+            prepare_run_folder(out / law)
             try:
                 with sample_bar(total, f"compare {law}", show_progress(args)) as on_sample:
                     result = run_closed_loop(

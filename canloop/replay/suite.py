@@ -283,6 +283,9 @@ def run_suite(args: argparse.Namespace) -> int:
     for option, given in (("--run-json", args.run_json), ("--onto", args.onto)):
         if given is not None and not single:
             raise CanloopError(f"{option} is for one log; {len(logs)} given")
+    for option, target in (("--junit", args.junit), ("--report", args.report)):
+        if target is not None and target.is_dir():
+            raise CanloopError(f"{option} {target}: is a folder; give a file name")
     if args.update_golden and args.onto is not None:
         raise CanloopError("--update-golden re-records offline; it cannot be used with --onto")
     codec = Codec()
