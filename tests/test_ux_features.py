@@ -259,3 +259,31 @@ def test_replay_html_report_opens_in_headless_chromium(tmp_path: Path) -> None:
     assert main(["replay", str(GOLDEN), "--report", str(report), "-q"]) == 0
     dom = _rendered_dom(report, tmp_path / "profile")
     assert "4 of 4 logs pass" in dom and dom.count("<img") == 4
+
+
+# --- UML: the command's output streams --------------------------------------------------
+
+
+def test_uml_output_is_copied_while_the_guest_writes(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    import time
+
+    from can_bridge.uml.runner import _Tail
+
+    (tmp_path / "stdout").write_text("")
+    tail = _Tail(tmp_path)
+    with (tmp_path / "stdout").open("a") as guest:
+        guest.write("sample 1\n")
+        guest.flush()
+        deadline = time.monotonic() + 30
+        seen = ""
+        while "sample 1" not in seen:  # shown before the guest has finished
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+            seen += capsys.readouterr().out
+        guest.write("sample 2\n")
+    (tmp_path / "stderr").write_text("warning\n")
+    tail.stop()
+    captured = capsys.readouterr()
+    assert seen + captured.out == "sample 1\nsample 2\n" and captured.err == "warning\n"

@@ -28,6 +28,7 @@ import shlex
 import subprocess
 import sys
 import tempfile
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -156,9 +157,12 @@ def run_in_uml(
     timeout: float,
     mem: str = "1G",
     vcan: Sequence[str] = ("vcan0",),
+    stream: bool = False,
 ) -> UmlResult:
     """Boot UML, create and up the `vcan` interfaces, run `argv` in `cwd`, return its result.
 
+    ``stream``: copy the command's stdout/stderr to this process's as the guest writes them
+    (the run directory is a hostfs mount; the result still holds both in full).
     `timeout` (s) covers boot, command and power-off; past it the guest is killed and
     UmlTimeoutError raised. Raises UmlUnavailable if UML is not installed, UmlError if the guest
     fails before reporting an exit code, ValueError on bad arguments.
@@ -187,10 +191,14 @@ def run_in_uml(
         )
         init.chmod(0o755)
         console = run_dir / "console.log"
+        tail = _Tail(run_dir) if stream else None
         try:
             _boot(_kernel_command(kernel, init, mem, mode), console, timeout)
         except subprocess.TimeoutExpired as error:
             raise UmlTimeoutError(f"UML guest killed after the {timeout:g} s timeout") from error
+        finally:
+            if tail is not None:
+                tail.stop()
         setup_error = run_dir / "setup_error"
         if setup_error.is_file():
             raise UmlError(f"guest setup failed: {setup_error.read_text().strip()}")
@@ -204,6 +212,41 @@ def run_in_uml(
             console=console.read_text(errors="replace"),
             fpu_mode=mode,
         )
+
+
+class _Tail:
+    """Copies the growing ``stdout``/``stderr`` files of a run directory to sys.stdout/stderr."""
+
+    POLL = 0.2  # s
+
+    def __init__(self, run_dir: Path) -> None:
+        self.files = [(run_dir / "stdout", sys.stdout), (run_dir / "stderr", sys.stderr)]
+        self.offsets = [0, 0]
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _copy(self) -> None:
+        for i, (path, out) in enumerate(self.files):
+            try:
+                with path.open("rb") as handle:
+                    handle.seek(self.offsets[i])
+                    chunk = handle.read()
+            except OSError:
+                continue
+            if chunk:
+                self.offsets[i] += len(chunk)
+                out.write(chunk.decode(errors="replace"))
+                out.flush()
+
+    def _run(self) -> None:
+        while not self.done.wait(self.POLL):
+            self._copy()
+
+    def stop(self) -> None:
+        self.done.set()
+        self.thread.join()
+        self._copy()
 
 
 def _exec_kernel_fxsave(boot: Sequence[str]) -> None:
@@ -228,6 +271,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--env", action="append", default=[], metavar="NAME=VALUE")
     parser.add_argument("--check", action="store_true", help="only report whether UML works")
+    parser.add_argument("--no-stream", action="store_true",
+                        help="print the command's output at the end instead of as it comes")
     parser.add_argument("command", nargs=argparse.REMAINDER, help="-- CMD [ARG ...]")
     args = parser.parse_args(args_list)
     command = args.command[1:] if args.command[:1] == ["--"] else args.command
@@ -246,6 +291,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not sep:
                 raise ValueError(f"--env expects NAME=VALUE, got {item!r}")
             env[name] = value
+        stream = not args.no_stream
+        if stream:  # Python in the guest writes to a file: unbuffered, so lines come as made
+            env.setdefault("PYTHONUNBUFFERED", "1")
         result = run_in_uml(
             command,
             cwd=os.path.abspath(args.cwd),
@@ -253,11 +301,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             timeout=args.timeout,
             mem=args.mem,
             vcan=tuple(args.vcan or ("vcan0",)),
+            stream=stream,
         )
     except (CanloopError, ValueError) as error:
         print(f"uml-vcan: error: {error}", file=sys.stderr)
         return 2
-    sys.stdout.write(result.stdout)
-    sys.stderr.write(result.stderr)
+    if not stream:
+        sys.stdout.write(result.stdout)
+        sys.stderr.write(result.stderr)
     return result.returncode
 
