@@ -106,7 +106,9 @@ def prepare_run_folder(folder: Path) -> Path:
         entries = [e for e in folder.iterdir() if not e.name.startswith(".")]
         owned = [folder / n for n in RUN_FILES if (folder / n).is_file()]
         owned += [folder / f"bus{s}" for s in BUS_LOG_SUFFIXES if (folder / f"bus{s}").is_file()]
-        if entries and not owned and not (folder / "plots").is_dir():
+        compare = any((e / "run.json").is_file() or (e / "signals.csv").is_file()
+                      for e in entries if e.is_dir())  # a compare folder: a run per law
+        if entries and not owned and not (folder / "plots").is_dir() and not compare:
             raise CanloopError(f"{folder}: not empty and not a run folder (no run.json, "
                                "signals.csv or bus log); give a new or empty folder")
         if (folder / "run.json") in owned:  # unmark first: until the end it is incomplete
