@@ -29,7 +29,7 @@ from typing import Literal
 import can
 import numpy as np
 
-from can_bridge.bus import open_bus, resolve_bus_config
+from can_bridge.bus import bus_options, open_bus, resolve_bus_config
 from can_bridge.codec import Authenticator, Codec, RunState, SecOCKey
 from can_bridge.codec.secoc import KEY_ENV
 from can_bridge.controller_node import ControllerNode, ControllerNodeStats
@@ -49,7 +49,7 @@ from canloop.sim import (
     wheelbase_of,
 )
 from core.errors import CanloopError
-from core.interrupts import check_interrupt
+from core.interrupts import check_interrupt, interruptible, shielded
 from core.metrics import compute_metrics
 from core.runlog import SignalLog
 from core.scenario import Scenario
@@ -78,6 +78,10 @@ class BenchOptions:
     """The key (32 hex digits) if on; None: the environment variable CANLOOP_SECOC_KEY."""
     key: SecOCKey | None = None
     """A key object (Python API); given, it wins over ``auth``/``key_file``."""
+    on_sample: Callable[[int], None] | None = None
+    """Called after each sample (a progress bar)."""
+    bitrate: int | None = None
+    fd: bool = False
 
 
 @dataclass
@@ -184,7 +188,8 @@ def _start_controller_process(argv: list[str], timeout: float,
     ready: list[str] = []
     reader = threading.Thread(target=lambda: ready.append(proc.stdout.readline()), daemon=True)
     reader.start()
-    reader.join(timeout)
+    with interruptible():  # a long wait: a second Ctrl-C ends it at once
+        reader.join(timeout)
     if not ready or not ready[0].startswith("ready"):
         proc.kill()
         _, err = proc.communicate(timeout=5)
@@ -220,6 +225,7 @@ def run_bench(
     def node_codec() -> Codec:
         """Each node its own codec: keyed (own freshness state) if authentication is on."""
         return Codec(authenticator=None if key is None else Authenticator(key))
+    bus_options(interface, bench.bitrate, bench.fd)  # a bad --bitrate fails before the plant
     # The controller's input watchdog, in wall-clock seconds: stale_samples periods in real
     # time; in lockstep the plant may take up to its own timeout per sample.
     period = bench.period or ts
@@ -244,16 +250,18 @@ def run_bench(
     failure: Exception | None = None
     plant = plant_factory(params)
     try:
-        plant_bus = open_bus(interface, channel)
+        plant_bus = open_bus(interface, channel, bench.bitrate, bench.fd)
         buses.append(plant_bus)
-        record_bus = open_bus(interface, channel)
+        record_bus = open_bus(interface, channel, bench.bitrate, bench.fd)
         buses.append(record_bus)
         if separate and bench.spawn_controller:
             argv = _controller_argv(law, interface, channel, ts, wheelbase_of(params),
                                     merged_gains, merged_options, stale_after)  # fmt: skip
+            argv += ["--bitrate", str(bench.bitrate)] if bench.bitrate else []
+            argv += ["--fd"] if bench.fd else []
             proc = _start_controller_process(argv, bench.startup_timeout, key)
         elif not separate:
-            ctrl_bus = open_bus(interface, channel)
+            ctrl_bus = open_bus(interface, channel, bench.bitrate, bench.fd)
             buses.append(ctrl_bus)
             realtime = bench.mode == "realtime"
             node = ControllerNode(controller, ctrl_bus.send, ts, codec=node_codec(),
@@ -267,35 +275,37 @@ def run_bench(
                                stale_samples=bench.stale_samples)  # fmt: skip
         with BusRecorder(bench.log_path, record_bus) as recorder:
             try:
-                if bench.mode == "lockstep":
-                    timing = _lockstep(gateway, plant_bus, node, ctrl_bus, recorder, n, ts,
-                                       bench.timeout if separate else None)  # fmt: skip
-                else:
-                    timing = _realtime(gateway, plant_bus, recorder, n, period)
+                with interruptible():
+                    timing = _run_loop(bench, gateway, plant_bus, node, ctrl_bus, recorder, n,
+                                       ts, separate, period)
                 completed = True
             except KeyboardInterrupt:
                 completed = False  # keep everything recorded so far
             except Exception as error:  # also kept: the partial run goes to the run folder
                 failure = error
             finally:
-                gateway.finish(n * ts if bench.mode == "lockstep" else time.time(),
-                               RunState.FINISHED if completed else RunState.ABORTED)
-                if node is not None and ctrl_bus is not None and worker is None:
-                    drain(ctrl_bus, node)
-                stop.set()
-                if worker is not None:
-                    worker.join(2.0)
-                if proc is not None:
-                    _stop_controller_process(proc)
-                if interface != "virtual":
-                    recorder.settle()
+                with shielded():  # the end of the run: no signal may cut it short
+                    # the end frame carries the time of the sample it names (its counter):
+                    # the planned end only when every sample ran
+                    end = gateway.stats.samples * ts if bench.mode == "lockstep" else time.time()
+                    gateway.finish(end, RunState.FINISHED if completed else RunState.ABORTED)
+                    if node is not None and ctrl_bus is not None and worker is None:
+                        drain(ctrl_bus, node)
+                    stop.set()
+                    if worker is not None:
+                        worker.join(2.0)
+                    if proc is not None:
+                        _stop_controller_process(proc)
+                    if interface != "virtual":
+                        recorder.settle()
     finally:
-        stop.set()
-        if proc is not None and proc.poll() is None:
-            proc.kill()
-        for bus in buses:
-            bus.shutdown()
-        close_plant(plant)
+        with shielded():
+            stop.set()
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+            for bus in buses:
+                bus.shutdown()
+            close_plant(plant)
     columns = recorded_columns(log, failure)
     run = RunResult(
         scenario=scenario, law=law, gains=merged_gains, options=dict(merged_options),
@@ -313,6 +323,24 @@ def run_bench(
     )  # fmt: skip
     raise_if_failed(failure, result, run.meta, log.rows)
     return result
+
+
+def _run_loop(
+    bench: BenchOptions,
+    gateway: PlantGateway,
+    plant_bus: can.BusABC,
+    node: ControllerNode | None,
+    ctrl_bus: can.BusABC | None,
+    recorder: BusRecorder,
+    n: int,
+    ts: float,
+    separate: bool,
+    period: float,
+) -> dict[str, float]:
+    if bench.mode == "lockstep":
+        return _lockstep(gateway, plant_bus, node, ctrl_bus, recorder, n, ts,
+                         bench.timeout if separate else None, bench.on_sample)  # fmt: skip
+    return _realtime(gateway, plant_bus, recorder, n, period, bench.on_sample)
 
 
 def _stop_controller_process(proc: subprocess.Popen[str]) -> None:
@@ -335,6 +363,7 @@ def _lockstep(
     n: int,
     ts: float,
     timeout: float | None,
+    on_sample: Callable[[int], None] | None = None,
 ) -> dict[str, float]:
     """In-process (``node`` given): deliver, no waiting. Separate process: wait up to
     ``timeout`` per sample for the answer."""
@@ -354,6 +383,8 @@ def _lockstep(
                     break
         recorder.drain()
         gateway.advance(k, lockstep=True)
+        if on_sample is not None:
+            on_sample(k)
     elapsed = time.perf_counter() - start
     return {"steps_per_s": n / elapsed if elapsed > 0 else float("nan"), "wall_s": elapsed}
 
@@ -364,6 +395,7 @@ def _realtime(
     recorder: BusRecorder,
     n: int,
     period: float,
+    on_sample: Callable[[int], None] | None = None,
 ) -> dict[str, float]:
     starts: list[float] = []
     latencies: list[float] = []
@@ -395,6 +427,8 @@ def _realtime(
             late += 1
         recorder.drain()
         gateway.advance(k, lockstep=False, now=time.perf_counter())
+        if on_sample is not None:
+            on_sample(k)
     jitter = [abs((b - a) - period) for a, b in itertools.pairwise(starts)]
     timing: dict[str, float] = {"period_ms": period * 1e3, "late_answers": float(late)}
     timing.update({f"jitter_{k}": v for k, v in percentiles_ms(jitter).items()})

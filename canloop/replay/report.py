@@ -42,6 +42,24 @@ CONTROLLER_ERROR = "controller_error"
 REPLAY_PREFIX = "replay_"
 """Defects found only in the replayed log (a live bus in --onto mode) carry this prefix."""
 
+EMPTY_LOG = "empty_log"
+
+
+def known_reasons() -> tuple[str, ...]:
+    """Every defect reason a replay can report (what ``--allow`` accepts)."""
+    from can_bridge.codec import RejectReason, SampleKind
+    from can_bridge.logs import ReadDefect
+
+    base = [r.value for r in RejectReason]
+    base += [ReadDefect.CORRUPT_LINE, ReadDefect.READ_ERROR, ReadDefect.TRUNCATED]
+    base += ["duplicate_sample", "safe_stop_command", "orphan_answer", "incomplete_inputs"]
+    base += [f"incomplete_{kind.value}" for kind in SampleKind]
+    replay_only = [REPLAY_PREFIX + reason for reason in base]
+    return tuple(dict.fromkeys(
+        [*base, *replay_only, Outcome.NO_RECORDED_COMMAND.value, Outcome.NOT_REPLAYED.value,
+         ENDS_EARLY, CONTROLLER_ERROR, FOREIGN_LOG, NO_SAMPLES, EMPTY_LOG]))  # fmt: skip
+
+
 MAX_REPORT_DIFFS = 5
 """Signals named per sample in the text summary (the report files list all)."""
 
@@ -77,7 +95,9 @@ class ReplayResult:
             found[ENDS_EARLY] += 1
         if self.controller_errors:
             found[CONTROLLER_ERROR] += len(self.controller_errors)
-        if self.recorded.accepted == 0:
+        if self.recorded.frames == 0:
+            found[EMPTY_LOG] += 1
+        elif self.recorded.accepted == 0:
             found[FOREIGN_LOG] += 1
         if self.comparison.compared == 0:
             found[NO_SAMPLES] += 1
@@ -102,14 +122,25 @@ class ReplayResult:
 # --- text ---------------------------------------------------------------------------------------
 
 
+def _shown(value: float, unit: str) -> tuple[float, str]:
+    """Angles for people: rad -> deg (the logs and the DBC stay in rad)."""
+    return (math.degrees(value), "deg") if unit == "rad" else (value, unit)
+
+
 def _value(value: float | None, unit: str) -> str:
-    return "missing" if value is None else f"{value:.6g}{' ' + unit if unit else ''}"
+    if value is None:
+        return "missing"
+    shown, unit = _shown(value, unit)
+    return f"{shown:.6g}{' ' + unit if unit else ''}"
 
 
 def describe_diff(diff: SignalDiff) -> str:
     text = (f"{diff.message}.{diff.signal} recorded {_value(diff.recorded, diff.unit)}, "
             f"replayed {_value(diff.replayed, diff.unit)}")  # fmt: skip
-    return text if diff.delta is None else f"{text} (delta {diff.delta:+.6g})"
+    if diff.delta is None:
+        return text
+    delta, unit = _shown(diff.delta, diff.unit)
+    return f"{text} (delta {delta:+.6g}{' ' + unit if unit else ''})"
 
 
 def describe_divergence(sample: SampleComparison) -> str:
@@ -166,10 +197,13 @@ def metric_table_text(result: ReplayResult) -> list[str]:
     """The what-if table: recorded vs replayed command figures and their difference."""
     rows = [f"{'command metric':<28}{'recorded':>14}{'replayed':>14}{'delta':>14}"]
     for m in result.metric_deltas():
-        head = f"{m.name} [{m.unit}]" if m.unit else m.name
-        rows.append(f"{head:<28}{m.recorded:>14.6g}{m.replayed:>14.6g}{m.delta:>+14.6g}")
+        scale, unit = (180.0 / math.pi, "deg" + m.unit[3:]) if m.unit.startswith("rad") else (
+            1.0, m.unit)
+        head = f"{m.name} [{unit}]" if unit else m.name
+        rows.append(f"{head:<28}{m.recorded * scale:>14.6g}{m.replayed * scale:>14.6g}"
+                    f"{m.delta * scale:>+14.6g}")
     diffs = result.max_abs_differences()
-    rows.append(f"max |delta steering| {diffs['steering']:.6g} rad, "
+    rows.append(f"max |delta steering| {math.degrees(diffs['steering']):.6g} deg, "
                 f"max |delta speed| {diffs['speed']:.6g} m/s")  # fmt: skip
     return rows
 
@@ -177,6 +211,8 @@ def metric_table_text(result: ReplayResult) -> list[str]:
 def untrusted_message(result: ReplayResult, allowed: Iterable[str] = DEFAULT_ALLOWED) -> str:
     """One line: why the result cannot be trusted."""
     bad = result.untrusted(allowed)
+    if EMPTY_LOG in bad and not result.log.defects:
+        return f"{result.log.path}: the log holds no frames (an empty recording)"
     if FOREIGN_LOG in bad:
         return (f"{result.log.path}: no frame of the canloop DBC was accepted "
                 f"({_counts_text(bad)}); a log of another DBC?")  # fmt: skip
@@ -246,7 +282,9 @@ def _markdown(result: ReplayResult, plot: Path | None, allowed: Iterable[str]) -
         cells = [_cell(row[k]) for k in ("recorded", "replayed", "delta")]
         lines.append(f"| {row['metric']} | {row['unit']} | " + " | ".join(cells) + " |")
     diffs = data["max_abs_differences"]
-    lines += ["", f"max |delta steering| {_cell(diffs['steering'])} rad, "
+    steering = diffs["steering"]
+    steering_deg = None if steering is None else math.degrees(steering)
+    lines += ["", f"max |delta steering| {_cell(steering_deg)} deg, "
               f"max |delta speed| {_cell(diffs['speed'])} m/s", ""]  # fmt: skip
     if plot is not None:
         lines += [f"![recorded vs replayed commands]({plot.name})", ""]
