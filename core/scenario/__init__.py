@@ -19,6 +19,13 @@ from core.scenario.model import (
     WaypointReference,
     shared_data_dirs,
 )
+from core.scenario.random_path import (
+    RandomPathBounds,
+    generate_path,
+    is_random_name,
+    parse_random_name,
+    random_name,
+)
 
 __all__ = [
     "DATA_DIR_VARIABLE",
@@ -28,10 +35,15 @@ __all__ = [
     "InitialOffset",
     "LawSpec",
     "ParameterSpec",
+    "RandomPathBounds",
     "Scenario",
     "ScenarioRules",
     "WaypointReference",
+    "generate_path",
+    "is_random_name",
     "list_scenarios",
     "load_scenario",
+    "parse_random_name",
+    "random_name",
     "shared_data_dirs",
 ]

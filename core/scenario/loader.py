@@ -26,6 +26,7 @@ from core.scenario.model import (
     WaypointReference,
     shared_data_dirs,
 )
+from core.scenario.random_path import BASE_SCENARIO, is_random_name, random_scenario_text
 from scenarios import SCENARIO_DIR
 
 #: Formats of reference files.
@@ -74,8 +75,14 @@ def list_scenarios() -> list[str]:
 
 
 def load_scenario(name_or_path: str | Path, rules: ScenarioRules) -> Scenario:
-    """A bundled scenario by name (see :func:`list_scenarios`) or a TOML file by path,
-    checked against ``rules``."""
+    """A bundled scenario by name (see :func:`list_scenarios`), a generated one
+    (``random:SEED``, see :mod:`core.scenario.random_path`) or a TOML file by path, checked
+    against ``rules``."""
+    if is_random_name(name_or_path):
+        name = str(name_or_path)
+        base = SCENARIO_DIR / f"{BASE_SCENARIO}.toml"
+        text = random_scenario_text(name, base.read_text(encoding="utf-8"))
+        return _Parser(Path(name), rules).scenario(tomllib.loads(text), text)
     path = _scenario_path(name_or_path)
     try:
         text = path.read_text(encoding="utf-8")
