@@ -26,6 +26,8 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="continue the study in DIR: skip the cells already there")
     parser.add_argument("--check", action="store_true",
                         help="validate the spec and print its cell count; run nothing")
+    parser.add_argument("--flush-rows", type=int, default=200, metavar="N",
+                        help="rows per part file written to DIR/parts (default 200)")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.set_defaults(func=_main)
 
@@ -44,6 +46,8 @@ def _main(args: argparse.Namespace) -> int:
         return 0
     if args.jobs < 1:
         raise CanloopError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.flush_rows < 1:
+        raise CanloopError(f"--flush-rows must be >= 1, got {args.flush_rows}")
     if args.connect_timeout <= 0:
         raise CanloopError("--connect-timeout must be > 0")
     backend: DaskBackend | LocalPool
@@ -52,7 +56,8 @@ def _main(args: argparse.Namespace) -> int:
                               timeout=args.connect_timeout)
     else:
         backend = LocalPool(args.jobs, retries=spec.retries)
-    outcome = run_study(spec, args.out, backend, resume=args.resume, progress=not args.quiet)
+    outcome = run_study(spec, args.out, backend, resume=args.resume, progress=not args.quiet,
+                        flush_rows=args.flush_rows)
     print(f"{outcome.ran} cells run ({outcome.failures} did not finish), {outcome.skipped} "
           f"already done; table: {outcome.table}; report: {args.out / 'report.html'}")
     if outcome.interrupted:

@@ -182,7 +182,8 @@ class DaskBackend:
                 by_key[future.key] = (future, cell)
                 return future
 
-            futures = as_completed([submit() for _ in range(min(window, len(queue)))])
+            futures = as_completed([submit() for _ in range(min(window, len(queue)))],
+                                   loop=client.loop)
             for future in futures:
                 _, cell = by_key.pop(future.key)
                 try:
