@@ -1,8 +1,13 @@
-"""``canloop compare``: both controllers on the same scenario and seed; table and overlays."""
+"""``canloop compare``: both controllers on the same scenario and seed; table and overlays.
+
+With ``--seeds N`` (N > 1) the comparison is a study (the engine of ``canloop study``): every
+law on N noise seeds derived from ``--seed`` on a local process pool, paired by seed, with
+the table, summary.md (bootstrap intervals, Wilcoxon signed-rank) and report.html in OUT."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -19,7 +24,40 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     add_run_arguments(parser)
     parser.add_argument("--laws", default="lyapunov,smc", help="comma-separated laws")
     parser.add_argument("-o", "--out", type=Path, help="output folder")
+    parser.add_argument("--seeds", type=int, default=1, metavar="N",
+                        help="compare over N noise seeds as a study (paired statistics)")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                        help="worker processes with --seeds (default: CPU count)")
     parser.set_defaults(func=_main)
+
+
+def _study(args: argparse.Namespace, laws: list[str], gains: dict, options: dict,
+           plant: dict) -> int:
+    """``--seeds N``: the laws as a study of one scenario x N seeds (docs/study.md)."""
+    from canloop.report import default_run_dir
+    from canloop.study.backends import LocalPool
+    from canloop.study.engine import run_study
+    from canloop.study.spec import parse_spec
+
+    if args.jobs < 1:
+        raise CanloopError(f"--jobs must be >= 1, got {args.jobs}")
+    seed = plant.pop("seed", 0)
+    document: dict = {
+        "name": f"compare-{Path(args.scenario).stem}", "seed": seed, "seeds": args.seeds,
+        "scenarios": [args.scenario], "fmi_version": args.fmi_version,
+        "laws": [{"law": law, "gains": gains, "options": options} for law in laws],
+        "plant": plant,
+    }  # fmt: skip
+    if args.steps is not None:
+        document["steps"] = args.steps
+    spec = parse_spec(document, Path(f"compare {args.scenario}"))
+    out = args.out or default_run_dir(Path(args.scenario).stem, "compare")
+    outcome = run_study(spec, out, LocalPool(args.jobs, retries=spec.retries), progress=False)
+    summary = (out / "summary.md").read_text()
+    start = summary.find("## Paired comparisons")
+    print(summary[start:].split("\n## ")[0] if start >= 0 else summary, end="")
+    print(f"\ncomparison: {out / 'summary.md'}, {out / 'report.html'}")
+    return 130 if outcome.interrupted else 0
 
 
 def _main(args: argparse.Namespace) -> int:
@@ -32,6 +70,10 @@ def _main(args: argparse.Namespace) -> int:
     laws = [law.strip() for law in args.laws.split(",") if law.strip()]
     if not laws:
         raise CanloopError("--laws is empty")
+    if args.seeds < 1:
+        raise CanloopError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.seeds > 1:
+        return _study(args, laws, gains, options, plant)
     scenario = load_scenario(args.scenario)
     out = args.out or default_run_dir(scenario.name, "compare")
     results = {}

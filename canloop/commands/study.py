@@ -15,7 +15,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
         description=__doc__,
     )  # fmt: skip
     parser.add_argument("spec", type=Path, help="study spec (TOML, see docs/study.md)")
-    parser.add_argument("-o", "--out", type=Path, required=True, help="output folder")
+    parser.add_argument("-o", "--out", type=Path, help="output folder (required unless --check)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                         help="worker processes of the local pool (default: CPU count)")
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT|local",
@@ -44,6 +44,8 @@ def _main(args: argparse.Namespace) -> int:
               f"({', '.join(law.label for law in spec.laws)}); swept: "
               f"{', '.join(spec.swept) or 'nothing'}")
         return 0
+    if args.out is None:
+        raise CanloopError("-o/--out is required (the study's output folder)")
     if args.jobs < 1:
         raise CanloopError(f"--jobs must be >= 1, got {args.jobs}")
     if args.flush_rows < 1:

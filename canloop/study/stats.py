@@ -66,8 +66,12 @@ def bootstrap(values: Sequence[float], statistic: Callable[[np.ndarray], np.ndar
     if data.size == 1:
         return Interval(value, value, value)
     rng = np.random.default_rng(seed)
-    samples = data[rng.integers(0, data.size, size=(resamples, data.size))]
-    stats = statistic(samples)
+    chunk = max(1, 2_000_000 // data.size)  # resamples per block: <= 16 MB at a time
+    stats = np.concatenate([
+        statistic(data[rng.integers(0, data.size, size=(min(chunk, resamples - done),
+                                                         data.size))])
+        for done in range(0, resamples, chunk)
+    ])  # fmt: skip
     tail = 100.0 * (1.0 - level) / 2.0
     low, high = np.percentile(stats, [tail, 100.0 - tail])
     return Interval(value, float(low), float(high))
