@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -109,7 +110,8 @@ def main() -> int:
         two.append(study_seconds(spec, 2)[0])
     b, s1, s2 = statistics.median(base), statistics.median(one), statistics.median(two)
     overhead = (s1 - b) / b
-    print(f"cells: {len(spec.cells)} runs of {args.steps} samples; medians of {args.repeats}")
+    print(f"cells: {len(spec.cells)} runs of {args.steps} samples; medians of {args.repeats}; "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     print(f"in one process      {b * 1e3:8.2f} ms/run (baseline)")
     print(f"study, 1 process    {s1 * 1e3:8.2f} ms/run: overhead {overhead:+.1%} per cell "
           f"(target <= +10%); worker start + first cell {statistics.median(start):.2f} s")

@@ -270,6 +270,7 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path: Path) -> None:
     assert result.stderr.strip().splitlines()[-1] == (
         f"canloop: error: cannot reach the Dask scheduler at tcp://127.0.0.1:{port} "
         "within 2 s (OSError)")
+    assert not (tmp_path / "out").exists()  # refused before the folder was touched
     assert main(["study", str(spec), "-o", str(tmp_path / "o2"), "--scheduler", "udp://x"]) == 2
 
 
@@ -453,3 +454,39 @@ def test_report_renders_in_headless_chromium(reference: tuple[Path, dict],
     dark = np.mean(pixels.min(axis=2) < 0.5)  # text, axes, markers
     colour = np.mean(pixels.max(axis=2) - pixels.min(axis=2) > 0.3)  # the plots' colours
     assert dark > 0.005 and colour > 0.001, (dark, colour)
+
+
+def test_compare_over_seeds_is_a_paired_study(tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "cmp"
+    assert main(["compare", "--scenario", "paper", "--steps", "20", "--seeds", "2",
+                 "--jobs", "2", "-o", str(out)]) == 0  # fmt: skip
+    printed = capsys.readouterr().out
+    assert "| named | lyapunov vs smc | max abs lateral error | 2 |" in printed
+    rows = read_table(out).to_pylist()
+    assert len(rows) == 4 and {r["label"] for r in rows} == {"lyapunov", "smc"}
+    seeds = {r["seed"]: set() for r in rows}
+    for r in rows:
+        seeds[r["seed"]].add(r["plant_seed"])
+    assert all(len(s) == 1 for s in seeds.values())  # both laws on the same noise per seed
+    assert (out / "report.html").is_file()
+
+
+def test_check_counts_the_cells(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["study", str(write_spec(tmp_path)), "--check"]) == 0
+    assert "16 cells, 2 laws (lyapunov, smc); swept: scenario, steering_rate_max" in \
+        capsys.readouterr().out
+    assert main(["study", str(write_spec(tmp_path))]) == 2
+
+
+def test_transports_are_a_dimension_and_can_equals_sim_quantized(tmp_path: Path) -> None:
+    spec = load_spec(write_spec(tmp_path, 'steps = 25\nscenarios = ["random:2"]\n'
+                                          'transports = ["sim", "sim-quantized", "can"]\n'
+                                          '[[laws]]\nlaw = "smc"\n'))
+    run_study(spec, tmp_path / "out", LocalPool(2), progress=False, report=False)
+    rows = {r["transport"]: r for r in read_table(tmp_path / "out").to_pylist()}
+    assert all(r["status"] == "ok" for r in rows.values())
+    assert len({r["plant_seed"] for r in rows.values()}) == 1  # paired across transports
+    for name in METRIC_NAMES:
+        assert rows["can"][name] == rows["sim-quantized"][name], name
+    assert rows["sim"]["max_lateral_error"] != rows["can"]["max_lateral_error"]

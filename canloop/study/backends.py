@@ -136,6 +136,13 @@ class DaskBackend:
         self.timeout = timeout
         self.window = window
         self.description = f"Dask scheduler {address}"
+        self.connection: tuple[Any, Any] | None = None
+
+    def open(self) -> None:
+        """Connect now (before the output folder is touched): an unreachable scheduler is a
+        one-line error within ``timeout`` seconds."""
+        if self.connection is None:
+            self.connection = self._client()
 
     def _client(self) -> tuple[Any, Any]:
         try:
@@ -167,7 +174,10 @@ class DaskBackend:
     def run(self, cells: Sequence[Cell], stop: StopFlag) -> Iterator[dict[str, Any]]:
         from dask.distributed import as_completed
 
-        client, cluster = self._client()
+        self.open()
+        assert self.connection is not None
+        client, cluster = self.connection
+        self.connection = None
         by_key: dict[str, tuple[Any, Cell]] = {}
         try:
             workers = len(client.scheduler_info().get("workers", {})) or self.jobs

@@ -130,6 +130,9 @@ def run_study(spec: StudySpec, folder: Path, backend: Backend, *, resume: bool =
     columns = table_columns(spec.cells)
     info = {"name": spec.name, "source": str(spec.source), "cells": len(spec.cells),
             "columns": columns, "spec_text": _source_text(spec)}
+    opener = getattr(backend, "open", None)
+    if opener is not None:
+        opener()  # e.g. reach the Dask scheduler before the folder is created
     done = ResultStore.prepare(folder, spec.spec_hash, info, resume)
     todo = [cell for cell in spec.cells if cell.cell_id not in done]
     store = ResultStore(folder, columns, flush_rows=flush_rows)
