@@ -26,7 +26,7 @@ from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from core.errors import CanloopError
 from core.loop import PlantLike, RunAbortedError, RunResult
@@ -200,15 +200,35 @@ def reference_figures(scenario: object) -> dict[str, float]:
     }
 
 
+_SCENARIOS: dict[tuple[str, int | None], object] = {}
+_SCENARIO_CACHE_SIZE = 64
+
+
+def cached_scenario(name: str) -> object:
+    """``load_scenario(name)``, kept per process (with its planned reference) for the next
+    run of the same scenario; a file is reloaded when its modification time changes."""
+    from canloop.scenarios import load_scenario
+    from scenarios import SCENARIO_DIR
+
+    candidates = (Path(name), SCENARIO_DIR / f"{name}.toml")
+    stamp = next((c.stat().st_mtime_ns for c in candidates if c.is_file()), None)
+    key = (name, stamp)
+    scenario = _SCENARIOS.get(key)
+    if scenario is None:
+        scenario = load_scenario(name)
+        if len(_SCENARIOS) >= _SCENARIO_CACHE_SIZE:
+            _SCENARIOS.pop(next(iter(_SCENARIOS)))
+        _SCENARIOS[key] = scenario
+    return scenario
+
+
 def run_spec(
     spec: RunSpec,
     *,
     plant_factory: PlantFactory | None = None,
 ) -> RunResult:
     """Run ``spec`` and return the full result (raises like ``canloop sim``/``run`` do)."""
-    from canloop.scenarios import load_scenario
-
-    scenario = load_scenario(spec.scenario)
+    scenario: Any = cached_scenario(spec.scenario)
     if spec.command_delay:
         if plant_factory is None:
             from canloop.sim import fmu_plant_factory

@@ -298,25 +298,25 @@ def _kill_one_busy_worker(folder: Path, outcome: list) -> threading.Thread:
     spec = load_spec(folder / "kill.toml")
     thread = threading.Thread(target=lambda: outcome.append(
         run_study(spec, folder / "out", LocalPool(2, retries=spec.retries), progress=False,
-                  report=False)))
+                  report=False, flush_rows=1)))
     thread.start()
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         children = [p for p in multiprocessing.active_children() if p.is_alive()]
-        if len(children) >= 2:
-            time.sleep(1.0)  # the workers have imported everything and are running cells
+        if len(children) >= 2 and any((folder / "out" / "parts").glob("part-*.parquet")):
+            # the workers are warm and many cells are pending: both are busy
             os.kill(children[0].pid, signal.SIGKILL)
             break
-        time.sleep(0.05)
+        time.sleep(0.005)
     thread.join(timeout=120)
     return thread
 
 
 KILL_SPEC = """
-steps = 400
+steps = 300
 retries = {retries}
 scenarios = ["paper"]
-seeds = 6
+seeds = 30
 [[laws]]
 law = "smc"
 """
@@ -328,7 +328,7 @@ def test_a_killed_worker_s_cell_is_retried(tmp_path: Path) -> None:
     thread = _kill_one_busy_worker(tmp_path, outcome)
     assert not thread.is_alive()
     rows = read_table(tmp_path / "out").to_pylist()
-    assert len(rows) == 6 and all(r["status"] == "ok" for r in rows)
+    assert len(rows) == 30 and all(r["status"] == "ok" for r in rows)
     assert max(r["attempts"] for r in rows) == 2  # the killed one ran again
 
 
@@ -337,7 +337,7 @@ def test_a_cell_whose_worker_keeps_dying_is_recorded_failed(tmp_path: Path) -> N
     outcome: list = []
     _kill_one_busy_worker(tmp_path, outcome)
     rows = read_table(tmp_path / "out").to_pylist()
-    assert len(rows) == 6  # nothing lost
+    assert len(rows) == 30  # nothing lost
     dead = [r for r in rows if r["status"] != "ok"]
     assert len(dead) == 1 and dead[0]["error"].startswith("worker died (exit code -9)")
 

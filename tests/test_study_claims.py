@@ -76,9 +76,13 @@ def test_claims_are_generated_and_a_scenario_that_cannot_run_keeps_its_numbers(
     assert "previously published" in results
     assert "### paper, steering-rate limit 10 rad/s" in results
     # a study that is not complete is refused
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(tmp_path / "study" / "results.parquet")
     (tmp_path / "study" / "results.parquet").unlink()
-    for part in sorted((tmp_path / "study" / "parts").glob("*.parquet"))[1:]:
+    for part in (tmp_path / "study" / "parts").glob("*.parquet"):
         part.unlink()
+    pq.write_table(table.slice(0, 5), tmp_path / "study" / "parts" / "part-000001.parquet")
     with pytest.raises(CanloopError, match="cells recorded; finish it"):
         write_all(tmp_path / "study", None, readme, docs)
 
