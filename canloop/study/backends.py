@@ -54,11 +54,12 @@ def _pool_worker(connection: Connection) -> None:
 class LocalPool:
     """``jobs`` worker processes (spawned fresh: nothing inherited from the parent)."""
 
-    def __init__(self, jobs: int, retries: int = 2) -> None:
+    def __init__(self, jobs: int, retries: int = 2, prefetch: int = 2) -> None:
         if jobs < 1:
             raise CanloopError(f"--jobs must be >= 1, got {jobs}")
         self.jobs = jobs
         self.retries = retries
+        self.prefetch = max(1, prefetch)
         self.context = multiprocessing.get_context("spawn")
         self.description = f"local pool, {jobs} process{'es' if jobs > 1 else ''}"
 
@@ -72,22 +73,27 @@ class LocalPool:
     def run(self, cells: Sequence[Cell], stop: StopFlag) -> Iterator[dict[str, Any]]:
         pending: deque[tuple[Cell, int]] = deque((cell, 1) for cell in cells)
         workers = [self._start() for _ in range(min(self.jobs, len(cells)))]
-        busy: dict[int, tuple[Cell, int]] = {}  # worker slot -> (cell, attempt)
+        # worker slot -> its cells in flight (cell, attempt), oldest (the running one) first;
+        # up to `prefetch` per worker so that it never waits for the parent between cells
+        busy: dict[int, deque[tuple[Cell, int]]] = {slot: deque() for slot in range(len(workers))}
         try:
-            while pending or busy:
+            while pending or any(busy.values()):
                 for slot, (_, connection) in enumerate(workers):
-                    if slot not in busy and pending and not stop:
+                    while len(busy[slot]) < self.prefetch and pending and not stop:
                         cell, attempt = pending.popleft()
                         connection.send((cell.as_dict(), attempt))
-                        busy[slot] = (cell, attempt)
-                if not busy:
+                        busy[slot].append((cell, attempt))
+                if not any(busy.values()):
                     return
                 waitables: list[Any] = []
-                for slot in busy:
-                    process, connection = workers[slot]
-                    waitables.extend((connection, process.sentinel))
+                for slot, queue in busy.items():
+                    if queue:
+                        process, connection = workers[slot]
+                        waitables.extend((connection, process.sentinel))
                 ready = wait(waitables, timeout=0.5)
-                for slot in list(busy):
+                for slot, queue in busy.items():
+                    if not queue:
+                        continue
                     process, connection = workers[slot]
                     if connection in ready:
                         try:
@@ -95,14 +101,16 @@ class LocalPool:
                         except (EOFError, OSError):
                             row = None
                         if row is not None:
-                            del busy[slot]
+                            queue.popleft()
                             yield row
                             continue
                     if process.sentinel in ready or not process.is_alive():
                         process.join(1.0)
-                        cell, attempt = busy.pop(slot)
                         connection.close()
                         workers[slot] = self._start()
+                        (cell, attempt), *queued = queue
+                        queue.clear()
+                        pending.extendleft(reversed(queued))  # never started: same attempt
                         if attempt <= self.retries:
                             pending.appendleft((cell, attempt + 1))
                         else:
@@ -113,7 +121,7 @@ class LocalPool:
                 with contextlib.suppress(OSError):
                     connection.send(None)
             for process, _ in workers:
-                process.join(timeout=2.0 if not busy else 0.1)
+                process.join(timeout=0.1 if any(busy.values()) else 2.0)
                 if process.is_alive():
                     process.terminate()
                     process.join(timeout=2.0)
