@@ -37,6 +37,29 @@ from canloop.study.engine import run_study
 from canloop.study.spec import Cell, parse_spec
 
 
+def _burn(n: int) -> float:
+    start = time.perf_counter()
+    total = 0
+    for i in range(n):
+        total += i * i
+    return time.perf_counter() - start
+
+
+def machine_scaling(n: int = 3_000_000) -> float:
+    """Throughput of 2 processes against 1 for a pure-Python loop with no I/O and no IPC: what
+    this machine gives right now (the ceiling for any pool)."""
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(2) as pool:
+        pool.map(_burn, [1000, 1000])  # started
+        one = pool.apply(_burn, (n,))
+        start = time.perf_counter()
+        pool.map(_burn, [n, n], chunksize=1)
+        two = time.perf_counter() - start
+    return 2 * one / two
+
+
 def spec_of(cells: int, steps: int, name: str = "bench") -> Any:
     document = {"name": name, "steps": steps, "scenarios": ["paper"], "seeds": cells // 2,
                 "laws": [{"law": "lyapunov"}, {"law": "smc"}]}
@@ -101,8 +124,9 @@ def main() -> int:
     parser.add_argument("--memory-cells", type=int, default=10_000)
     args = parser.parse_args()
     spec = spec_of(args.cells, args.steps)
-    base, one, two, start = [], [], [], []
+    base, one, two, start, machine = [], [], [], [], []
     for _ in range(args.repeats):
+        machine.append(machine_scaling())
         base.append(baseline_seconds(spec))
         per_row, first = study_seconds(spec, 1)
         one.append(per_row)
@@ -116,7 +140,8 @@ def main() -> int:
     print(f"study, 1 process    {s1 * 1e3:8.2f} ms/run: overhead {overhead:+.1%} per cell "
           f"(target <= +10%); worker start + first cell {statistics.median(start):.2f} s")
     print(f"study, 2 processes  {s2 * 1e3:8.2f} ms/run: {s1 / s2:.2f}x the throughput of 1 "
-          "(target >= 1.7x)")
+          f"(target >= 1.7x); a plain 2-process CPU loop gets "
+          f"{statistics.median(machine):.2f}x here now")
     if args.memory_cells:
         start_time = time.perf_counter()
         result = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, str(args.memory_cells)],
