@@ -7,7 +7,7 @@ import base64
 import html
 import io
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -334,7 +334,3 @@ def write_reports(spec: StudySpec, folder: Path) -> StudyReport:
     (folder / "summary.md").write_text(summary_markdown(report), encoding="utf-8")
     (folder / "report.html").write_text(report_html(report, plots(report)), encoding="utf-8")
     return report
-
-
-def rows_of(folder: Path) -> list[Mapping[str, Any]]:
-    return read_table(folder).to_pylist()

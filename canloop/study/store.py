@@ -18,7 +18,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -190,10 +190,6 @@ def read_table(folder: Path) -> Any:
     if (folder / TABLE).is_file():
         return pq.read_table(folder / TABLE)
     return read_parts(folder)
-
-
-def iter_rows(table: Any) -> Iterator[dict[str, Any]]:
-    yield from table.to_pylist()
 
 
 def _csv_value(value: object) -> object:
