@@ -20,6 +20,13 @@ from core.scenario.model import (
     find_data_file,
     shared_data_dirs,
 )
+from core.scenario.random_path import (
+    RandomPathBounds,
+    generate_path,
+    is_random_name,
+    parse_random_name,
+    random_name,
+)
 
 __all__ = [
     "DATA_DIR_VARIABLE",
@@ -29,11 +36,16 @@ __all__ = [
     "InitialOffset",
     "LawSpec",
     "ParameterSpec",
+    "RandomPathBounds",
     "Scenario",
     "ScenarioRules",
     "WaypointReference",
     "find_data_file",
+    "generate_path",
+    "is_random_name",
     "list_scenarios",
     "load_scenario",
+    "parse_random_name",
+    "random_name",
     "shared_data_dirs",
 ]
