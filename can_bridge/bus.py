@@ -45,14 +45,27 @@ class SharedFrameVirtualBus(VirtualBus):
     same channel.
     """
 
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # receive filters act on delivery, as SocketCAN's do in the kernel: a frame this bus
+        # does not accept never takes a place in its (bounded) queue
+        self.queue.accepts = self._accepts  # type: ignore[attr-defined]
+
+    def _accepts(self, msg: can.Message) -> bool:
+        return self._filters is None or self._matches_filters(msg)
+
     def recv(self, timeout: float | None = None) -> can.Message | None:
-        """``BusABC.recv``, with a direct path for the lockstep drains' non-blocking polls."""
-        if timeout == 0.0 and self._filters is None:  # nothing to filter, nothing to wait for
+        """``BusABC.recv``, with a direct path for the lockstep drains' non-blocking polls
+        (which, unlike ``BusABC.recv(0)``, does not give up at the first filtered frame)."""
+        if timeout == 0.0:  # nothing to wait for
             self._check_if_open()
-            try:
-                return self.queue.get_nowait()
-            except queue.Empty:
-                return None
+            while True:
+                try:
+                    msg = self.queue.get_nowait()
+                except queue.Empty:
+                    return None
+                if self._filters is None or self._matches_filters(msg):
+                    return msg
         return super().recv(timeout)
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
@@ -62,10 +75,19 @@ class SharedFrameVirtualBus(VirtualBus):
         for bus_queue in self.channel:
             if bus_queue is self.queue and not self.receive_own_messages:
                 continue
+            accepts = getattr(bus_queue, "accepts", None)
+            if accepts is not None and not accepts(msg):
+                continue
             msg_copy = copy.copy(msg)
             msg_copy.timestamp = timestamp
             msg_copy.channel = self.channel_id
             msg_copy.is_rx = bus_queue is not self.queue
+            if bus_queue.maxsize > 0:  # bounded (the bench's buses): a full receiver drops
+                try:
+                    bus_queue.put_nowait(msg_copy)
+                except queue.Full:  # like a CAN controller's overrun: counted, sender unaware
+                    bus_queue.dropped = getattr(bus_queue, "dropped", 0) + 1  # type: ignore[attr-defined]
+                continue
             try:
                 bus_queue.put(msg_copy, block=True, timeout=timeout)
             except queue.Full:
@@ -122,3 +144,117 @@ def open_bus(
         raise CanloopError(
             f"cannot open {resolved_interface} channel {resolved_channel!r}: {error}"
         ) from None
+
+
+# --- flood protection: receive filters, bounded queues, dropped-frame counts ----------------
+
+#: Receive-queue bound of the bench's virtual buses (frames); a SocketCAN socket's default
+#: receive buffer (~200 kB) holds a few hundred frames, so the two behave alike under a flood.
+VIRTUAL_RX_QUEUE = 1024
+#: SOL_SOCKET option that attaches the socket's cumulative drop count to every received frame.
+SO_RXQ_OVFL = 40
+
+
+def receive_filters(node: str, db: Any = None) -> list[dict[str, Any]]:
+    """python-can ``can_filters`` passing exactly the frames the DBC lists ``node`` as a
+    receiver of (every other id is dropped by the kernel on SocketCAN, in software on the
+    virtual bus, before any Python code sees it)."""
+    from dbc import load_database
+
+    database = db if db is not None else load_database()
+    ids = sorted(m.frame_id for m in database.messages
+                 if any(node in signal.receivers for signal in m.signals))  # fmt: skip
+    if not ids:
+        raise ValueError(f"the DBC lists no message received by node {node!r}")
+    return [{"can_id": frame_id, "can_mask": 0x7FF, "extended": False} for frame_id in ids]
+
+
+class _OverflowSocket:
+    """Wraps a CAN_RAW socket for python-can's ``capture_message``: asks the kernel for the
+    SO_RXQ_OVFL ancillary field as well and keeps its drop count, handing python-can only the
+    timestamp field it expects."""
+
+    def __init__(self, sock: Any) -> None:
+        self.sock = sock
+        self.dropped = 0
+
+    def recvmsg(self, bufsize: int, ancbufsize: int = 0) -> tuple[bytes, list, int, Any]:
+        import socket
+        import struct
+
+        data, ancillary, flags, address = self.sock.recvmsg(bufsize,
+                                                            ancbufsize + socket.CMSG_SPACE(4))
+        kept = []
+        for level, kind, payload in ancillary:
+            if level == socket.SOL_SOCKET and kind == SO_RXQ_OVFL and len(payload) >= 4:
+                self.dropped = struct.unpack_from("=I", payload)[0]
+            else:
+                kept.append((level, kind, payload))
+        return data, kept, flags, address
+
+
+def _counting_socketcan_class() -> type[can.BusABC]:
+    """python-can's SocketcanBus with the kernel's receive-queue drop count (SO_RXQ_OVFL)."""
+    from can.interfaces.socketcan import socketcan as sc
+
+    class CountingSocketcanBus(sc.SocketcanBus):
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            import socket
+
+            self._overflow = _OverflowSocket(self.socket)
+            self.socket.setsockopt(socket.SOL_SOCKET, SO_RXQ_OVFL, 1)
+
+        @property
+        def dropped_frames(self) -> int:
+            return self._overflow.dropped
+
+        def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+            import select
+
+            try:
+                ready, _, _ = select.select([self.socket], [], [], timeout)
+            except OSError as error:
+                raise can.CanOperationError(f"Failed to receive: {error.strerror}",
+                                            error.errno) from error  # fmt: skip
+            if not ready:
+                return None, self._is_filtered
+            msg = sc.capture_message(self._overflow, self.channel == "")  # type: ignore[arg-type]
+            if msg is not None and not msg.channel and self.channel:
+                msg.channel = self.channel
+            return msg, self._is_filtered
+
+    return CountingSocketcanBus
+
+
+def dropped_frames(bus: can.BusABC) -> int | None:
+    """Frames the receive side of ``bus`` lost (queue or socket buffer full); None when the
+    interface cannot tell."""
+    if isinstance(bus, SharedFrameVirtualBus):
+        return int(getattr(bus.queue, "dropped", 0))
+    count = getattr(bus, "dropped_frames", None)
+    return None if count is None else int(count)
+
+
+def open_node_bus(
+    interface: str | None = None,
+    channel: str | None = None,
+    *,
+    receives: str | None = None,
+    bitrate: int | None = None,
+) -> can.BusABC:
+    """A bench bus: filtered to the DBC node ``receives`` (None: every frame, the recorder),
+    bounded receive queue on ``virtual``, dropped frames counted on ``socketcan``."""
+    resolved_interface, resolved_channel = resolve_bus_config(interface, channel)
+    filters = receive_filters(receives) if receives is not None else None
+    if resolved_interface == "socketcan":
+        try:
+            return _counting_socketcan_class()(channel=resolved_channel, can_filters=filters)
+        except (can.CanError, OSError, ValueError) as error:
+            raise CanloopError(
+                f"cannot open socketcan channel {resolved_channel!r}: {error}"
+            ) from None
+    extra: dict[str, Any] = {"can_filters": filters}
+    if resolved_interface == "virtual":
+        extra["rx_queue_size"] = VIRTUAL_RX_QUEUE
+    return open_bus(resolved_interface, resolved_channel, bitrate, **extra)

@@ -10,6 +10,10 @@ Watchdog: ``check_inputs(now)`` commands a safe stop (mode SAFE_STOP, speed 0, s
 when no complete input sample arrived for more than ``stale_samples`` periods -- in wall-clock
 seconds ``stale_after`` (default ``stale_samples * ts``; a lockstep bench, whose plant may
 legitimately pause for up to its own timeout, passes a longer one).
+
+Plant loss: with ``plant_timeout`` set, no complete input sample for that long after the first
+one sets ``stats.exit_reason`` (the serving loop then ends; ``canloop controller`` exits 3),
+so a controller whose plant died does not send SAFE_STOP forever.
 """
 
 from __future__ import annotations
@@ -44,6 +48,7 @@ class ControllerNodeStats:
     safe_stop_commands: int = 0
     listener_errors: list[str] = field(default_factory=list)
     finished: bool = False
+    exit_reason: str = ""
 
 
 class ControllerNode(can.Listener):
@@ -59,6 +64,7 @@ class ControllerNode(can.Listener):
         stale_samples: int = STALE_SAMPLES,
         stale_after: float | None = None,
         clock: Callable[[], float] | None = None,
+        plant_timeout: float | None = None,
     ) -> None:
         self.controller = controller
         self.send = send
@@ -67,6 +73,7 @@ class ControllerNode(can.Listener):
         self.assembler = SampleAssembler(self.codec)
         self.stale_after = stale_samples * ts if stale_after is None else stale_after
         self.clock = clock
+        self.plant_timeout = plant_timeout
         self.stats = ControllerNodeStats()
         self._pose: Sample | None = None
         self._reference: Sample | None = None
@@ -148,7 +155,12 @@ class ControllerNode(can.Listener):
         """Watchdog: send a safe-stop command if inputs are stale; True if it did."""
         if self._last_input is None or self.stats.finished:
             return False
-        if now - self._last_input <= self.stale_after:
+        silent = now - self._last_input
+        if self.plant_timeout is not None and silent > self.plant_timeout:
+            if not self.stats.exit_reason:
+                self.stats.exit_reason = f"plant lost: no pose frames for {silent:.1f} s"
+            return False
+        if silent <= self.stale_after:
             return False
         if self._last_safe_stop is not None and now - self._last_safe_stop < self.ts:
             return False  # one safe-stop command per period (the DBC's cycle time)

@@ -8,7 +8,10 @@ Per sample k (counter c = k mod 16)::
     advance(k)   choose the command (below), log row k, plant.do_step(Ts)
 
 Command choice. Lockstep: the command of sample k (counter c). Real time: the latest valid
-command, if it is younger than ``stale_samples`` periods. A missing command holds the last
+command, if it arrived less than ``stale_samples`` *run* periods ago (wall clock; ``period``,
+which ``--rate`` sets, not the scenario's Ts). A chosen command then passes the plausibility
+check (can_bridge/plausibility.py: ControlMode OFF, range and step limits); a rejected one
+counts as missing. A missing command holds the last
 applied one; after more than ``stale_samples`` samples without a valid command the plant goes
 to its safe stop -- speed set-point 0 (the plant's deceleration limit applies), steering held
 -- and stays there for the rest of the run (a lost controller is a fault, not a glitch).
@@ -36,6 +39,7 @@ from can_bridge.codec import (
     SampleKind,
     sample_counter,
 )
+from can_bridge.plausibility import PlausibilityCheck
 from core.loop import PlantLike, log_row
 from core.reference import ReferenceTrajectory
 from core.runlog import SignalLog
@@ -59,6 +63,7 @@ class Received:
 class GatewayStats:
     samples: int = 0
     missed_commands: int = 0
+    implausible_commands: int = 0
     controller_safe_stops: int = 0
     safe_stop_at: float | None = None
     safe_stop_reason: str = ""
@@ -78,6 +83,8 @@ class PlantGateway(can.Listener):
         *,
         codec: Codec | None = None,
         stale_samples: int = STALE_SAMPLES,
+        period: float | None = None,
+        plausibility: PlausibilityCheck | None = None,
     ) -> None:
         self.plant = plant
         self.reference = reference
@@ -87,6 +94,8 @@ class PlantGateway(can.Listener):
         self.codec = codec if codec is not None else Codec()
         self.assembler = SampleAssembler(self.codec)
         self.stale_samples = stale_samples
+        self.period = ts if period is None else period
+        self.plausibility = plausibility
         self.stats = GatewayStats()
         self.commands: dict[int, Received] = {}
         self.diagnostics: dict[int, Received] = {}
@@ -163,21 +172,23 @@ class PlantGateway(can.Listener):
         else:
             received = self.latest_command
             stale = now is not None and received is not None and (
-                now - received.arrival > self.stale_samples * self.ts
+                now - received.arrival > self.stale_samples * self.period
             )
             if stale:
                 received = None
         diagnostics = self.diagnostics.get(c) if received is None else (
             self.diagnostics.get(received.counter))  # fmt: skip
+        accepted = self._accept(received) if received is not self._last_used else None
         if received is not None and received is not self._last_used:
             self._last_used = received
-            command_sample = received.value
+        if accepted is not None:
+            command_sample = received.value  # type: ignore[union-attr]
             assert isinstance(command_sample, CommandSample)
             self._since_valid = 0
             if command_sample.mode is ControlMode.SAFE_STOP:
                 self.stats.controller_safe_stops += 1
             if not self._safe_stop:
-                self._applied = command_sample.command
+                self._applied = accepted
         else:
             self._since_valid += 1
             self.stats.missed_commands += 1
@@ -196,6 +207,19 @@ class PlantGateway(can.Listener):
         self.plant.do_step(self.ts)
         self.stats.samples += 1
         self._published = None
+
+    def _accept(self, received: Received | None) -> Command | None:
+        """The command to apply from ``received`` (None: none, or rejected as implausible)."""
+        if received is None:
+            return None
+        sample = received.value
+        assert isinstance(sample, CommandSample)
+        if self.plausibility is None:
+            return sample.command
+        command, reasons = self.plausibility.check(sample, self._applied)
+        if reasons:
+            self.stats.implausible_commands += 1
+        return command
 
     def _enter_safe_stop(self, k: int, reason: str) -> None:
         if self._safe_stop:

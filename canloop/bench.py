@@ -11,6 +11,12 @@ The controller runs in this process (a second bus on the same ``virtual`` channe
 embedded default) or as a separate ``canloop controller`` process (any other interface, e.g.
 ``socketcan`` on vcan0). Every frame on the bus is recorded to a log that is complete and
 closed on normal end, errors, SIGINT and SIGTERM.
+
+Flood protection: each node's bus passes only the ids the DBC lists it as receiver of (kernel
+filters on SocketCAN); the recorder drains at most ``RECORD_BUDGET`` of a period per sample in
+real time; frames lost to full receive queues are counted (``dropped_frames``). End status
+(``run_status``): ``completed`` only if no safe stop, no controller loss and no loop stall
+beyond the bound happened; else ``faulted`` with the reasons (exit code 3 in the CLI).
 """
 
 from __future__ import annotations
@@ -29,10 +35,12 @@ from typing import Literal
 import can
 import numpy as np
 
-from can_bridge.bus import open_bus, resolve_bus_config
-from can_bridge.codec import RunState
+from can_bridge.bus import dropped_frames, open_node_bus, resolve_bus_config
+from can_bridge.codec import Codec, RunState
 from can_bridge.controller_node import ControllerNode, ControllerNodeStats
+from can_bridge.faults import FaultSpec, FaultyBus
 from can_bridge.gateway import GatewayStats, PlantGateway
+from can_bridge.plausibility import PlausibilityCheck, ResolvedLimits
 from can_bridge.recorder import BusRecorder
 from canloop.sim import (
     PlantLike,
@@ -51,8 +59,13 @@ from core.interrupts import check_interrupt
 from core.metrics import compute_metrics
 from core.runlog import SignalLog
 from core.scenario import Scenario
+from fmu.variables import BY_NAME
 
 Mode = Literal["lockstep", "realtime"]
+#: Share of a real-time period the recorder may spend draining (the rest waits, bounded).
+RECORD_BUDGET = 0.25
+#: Exit code of a run that ended faulted (safe stop, controller lost, loop stall).
+FAULTED_EXIT = 3
 
 
 @dataclass(frozen=True)
@@ -69,6 +82,7 @@ class BenchOptions:
     spawn_controller: bool = True
     stale_samples: int = 3
     startup_timeout: float = 60.0
+    faults: tuple[FaultSpec, ...] = ()
 
 
 @dataclass
@@ -83,10 +97,21 @@ class BenchResult:
     plant_rejections: dict[str, int]
     controller_rejections: dict[str, int] | None
     timing: dict[str, float] = field(default_factory=dict)
+    status: str = "completed"
+    end_reasons: list[str] = field(default_factory=list)
+    dropped: dict[str, int | None] = field(default_factory=dict)
+    plausibility: dict[str, object] = field(default_factory=dict)
+    faults: dict[str, object] = field(default_factory=dict)
 
     def summary(self) -> dict[str, object]:
         g = self.gateway
         out: dict[str, object] = {
+            "status": self.status,
+            "end_reasons": self.end_reasons,
+            "dropped_frames": self.dropped,
+            "plausibility": self.plausibility,
+            "implausible_commands": g.implausible_commands,
+            "faults": self.faults,
             "interface": self.interface,
             "channel": self.channel,
             "bus_log": str(self.log_path),
@@ -105,12 +130,17 @@ class BenchResult:
             out["controller_watchdog_stops"] = self.controller.safe_stop_commands
             out["controller_rejections"] = self.controller_rejections
             out["controller_listener_errors"] = self.controller.listener_errors
+            out["controller_exit_reason"] = self.controller.exit_reason
         return out
 
 
-def drain(bus: can.BusABC, listener: can.Listener, timeout: float = 0.0) -> int:
-    """Deliver every waiting frame to ``listener`` (errors go to its ``on_error``)."""
+def drain(
+    bus: can.BusABC, listener: can.Listener, timeout: float = 0.0, budget: float | None = None
+) -> int:
+    """Deliver every waiting frame to ``listener`` (errors go to its ``on_error``); with
+    ``budget``, stop after that many seconds even if frames keep coming (a flood)."""
     count = 0
+    deadline = None if budget is None else time.perf_counter() + budget
     msg = bus.recv(timeout)
     while msg is not None:
         try:
@@ -118,6 +148,8 @@ def drain(bus: can.BusABC, listener: can.Listener, timeout: float = 0.0) -> int:
         except Exception as error:  # a raising listener must not stop the loop
             listener.on_error(error)
         count += 1
+        if deadline is not None and time.perf_counter() > deadline:
+            break
         msg = bus.recv(0.0)
     return count
 
@@ -127,14 +159,21 @@ def serve(
     node: ControllerNode,
     stop: threading.Event | None = None,
     clock: Callable[[], float] = time.monotonic,
+    parent_alive: Callable[[], bool] | None = None,
 ) -> None:
-    """Controller-side loop: receive, run the law, watch the inputs; ends on FINISHED."""
+    """Controller-side loop: receive, run the law, watch the inputs; ends on FINISHED, on
+    plant loss (``node.stats.exit_reason``) or when ``parent_alive()`` turns False."""
     poll = node.ts / 4.0
     while not node.stats.finished and not (stop is not None and stop.is_set()):
         if threading.current_thread() is threading.main_thread():
             check_interrupt()
-        drain(bus, node, poll)
+        drain(bus, node, poll, budget=poll)
         node.check_inputs(clock())
+        if node.stats.exit_reason:
+            return
+        if parent_alive is not None and not parent_alive():
+            node.stats.exit_reason = "plant lost: its parent process is gone"
+            return
 
 
 def percentiles_ms(values: list[float]) -> dict[str, float]:
@@ -148,10 +187,15 @@ def percentiles_ms(values: list[float]) -> dict[str, float]:
 def _controller_argv(
     law: str, interface: str, channel: str, ts: float, wheelbase: float,
     gains: Mapping[str, float], options: Mapping[str, object], stale_after: float,
+    faults: tuple[FaultSpec, ...] = (),
 ) -> list[str]:  # fmt: skip
     argv = [sys.executable, "-m", "canloop", "controller", "--law", law,
             "--interface", interface, "--channel", channel, "--ts", repr(ts),
-            "--wheelbase", repr(wheelbase), "--stale-after", repr(stale_after)]  # fmt: skip
+            "--wheelbase", repr(wheelbase), "--stale-after", repr(stale_after),
+            "--plant-timeout", repr(max(5.0, 3.0 * stale_after)),
+            "--parent-pid", str(os.getpid())]  # fmt: skip
+    if faults:
+        argv += ["--faults", ";".join(spec.text() for spec in faults)]
     for name, value in gains.items():
         argv += ["--gain", f"{name}={value!r}"]
     for name, value in options.items():
@@ -209,6 +253,17 @@ def run_bench(
     if plant_factory is None:
         plant_factory = fmu_plant_factory(fmi_version)
     log = SignalLog(n)
+    limits = ResolvedLimits.resolve(
+        scenario.plausibility,
+        steering_max=float(params.get("steering_max", BY_NAME["steering_max"].start)),
+        speed_max=float(np.max(np.abs(reference.speed))) if len(reference.speed) else 0.0,
+    )
+    codec_ids = Codec()
+    command_id = codec_ids.message("ControlCommand").frame_id
+    controller_faults = tuple(f for f in bench.faults if f.side == "controller")
+    plant_faults = tuple(f for f in bench.faults if f.side == "plant")
+    kill_at = min((f.start for f in controller_faults if f.kind == "kill"), default=None)
+    wrappers: dict[str, FaultyBus] = {}
     buses: list[can.BusABC] = []
     proc: subprocess.Popen[str] | None = None
     node: ControllerNode | None = None
@@ -218,19 +273,31 @@ def run_bench(
     timing: dict[str, float] = {}
     completed = False
     failure: Exception | None = None
+    controller_died: list[str] = []
     plant = plant_factory(params)
     try:
-        plant_bus = open_bus(interface, channel)
+        plant_bus = open_node_bus(interface, channel, receives="PlantGateway")
         buses.append(plant_bus)
-        record_bus = open_bus(interface, channel)
+        record_bus = open_node_bus(interface, channel)
         buses.append(record_bus)
+        if plant_faults:
+            plant_bus = wrappers["plant"] = FaultyBus(
+                plant_bus, list(plant_faults), codec=codec_ids,
+                default_ids=(codec_ids.message("VehiclePose").frame_id,),
+                cycle_id=codec_ids.message("BenchControl").frame_id)  # fmt: skip
         if separate and bench.spawn_controller:
+            passed = tuple(f for f in controller_faults if f.kind != "kill")
             argv = _controller_argv(law, interface, channel, ts, wheelbase_of(params),
-                                    merged_gains, merged_options, stale_after)  # fmt: skip
+                                    merged_gains, merged_options, stale_after,
+                                    passed)  # fmt: skip
             proc = _start_controller_process(argv, bench.startup_timeout)
         elif not separate:
-            ctrl_bus = open_bus(interface, channel)
+            ctrl_bus = open_node_bus(interface, channel, receives="Controller")
             buses.append(ctrl_bus)
+            if controller_faults:
+                ctrl_bus = wrappers["controller"] = FaultyBus(
+                    ctrl_bus, list(controller_faults), codec=codec_ids,
+                    default_ids=(command_id,), cycle_id=command_id)  # fmt: skip
             realtime = bench.mode == "realtime"
             node = ControllerNode(controller, ctrl_bus.send, ts, stale_after=stale_after,
                                   clock=time.perf_counter if realtime else None)  # fmt: skip
@@ -239,14 +306,29 @@ def run_bench(
                                           args=(ctrl_bus, node, stop, time.perf_counter))
                 worker.start()
         gateway = PlantGateway(plant, reference, ts, plant_bus.send, log,
-                               stale_samples=bench.stale_samples)  # fmt: skip
+                               stale_samples=bench.stale_samples, period=period,
+                               plausibility=PlausibilityCheck(limits, ts))  # fmt: skip
+
+        def before_sample(k: int) -> None:
+            """Kill fault on a controller process; notice a controller process that died."""
+            if proc is None:
+                return
+            if kill_at is not None and k == kill_at and proc.poll() is None:
+                proc.kill()
+                proc.wait()
+            if not controller_died and proc.poll() is not None:
+                controller_died.append(f"controller process exited with code "
+                                       f"{proc.returncode} before sample {k}")  # fmt: skip
+
         with BusRecorder(bench.log_path, record_bus) as recorder:
             try:
                 if bench.mode == "lockstep":
                     timing = _lockstep(gateway, plant_bus, node, ctrl_bus, recorder, n, ts,
-                                       bench.timeout if separate else None)  # fmt: skip
+                                       bench.timeout if separate else None,
+                                       before_sample)  # fmt: skip
                 else:
-                    timing = _realtime(gateway, plant_bus, recorder, n, period)
+                    timing = _realtime(gateway, plant_bus, recorder, n, period,
+                                       bench.stale_samples, before_sample)  # fmt: skip
                 completed = True
             except KeyboardInterrupt:
                 completed = False  # keep everything recorded so far
@@ -261,6 +343,9 @@ def run_bench(
                 if worker is not None:
                     worker.join(2.0)
                 if proc is not None:
+                    if not controller_died and proc.poll() is not None:
+                        controller_died.append(f"controller process exited with code "
+                                               f"{proc.returncode} during the run")  # fmt: skip
                     _stop_controller_process(proc)
                 if interface != "virtual":
                     recorder.settle()
@@ -272,21 +357,63 @@ def run_bench(
             bus.shutdown()
         close_plant(plant)
     columns = recorded_columns(log, failure)
+    reasons = end_reasons(gateway.stats, node.stats if node else None, controller_died, timing)
+    status = run_status(completed, failure, reasons)
+    dropped = {"recorder": dropped_frames(record_bus), "plant": dropped_frames(buses[0])}
+    if node is not None and len(buses) > 2:
+        dropped["controller"] = dropped_frames(buses[2])
+    plausibility = {"limits": limits.as_dict(), "rejected": gateway.plausibility.as_dict()}  # type: ignore[union-attr]
+    faults = {"specs": [f.text() for f in bench.faults],
+              "injected": {side: dict(w.counts) for side, w in wrappers.items()}}  # fmt: skip
     run = RunResult(
         scenario=scenario, law=law, gains=merged_gains, options=dict(merged_options),
         plant_parameters=params, quantized=True, columns=columns,
-        metrics=compute_metrics(columns, ts), completed=completed,
+        metrics=compute_metrics(columns, ts), completed=status == "completed",
         meta={"samples_planned": n, "ts": ts, "fmi_version": fmi_version, "transport": "can",
-              "mode": bench.mode},
+              "mode": bench.mode, "status": status, "end_reasons": reasons,
+              "dropped_frames": dropped, "faults": faults["specs"]},
     )  # fmt: skip
     result = BenchResult(
         run=run, log_path=bench.log_path, frames_logged=recorder.frames, interface=interface,
         channel=channel, gateway=gateway.stats, controller=node.stats if node else None,
         plant_rejections=gateway.codec.rejections.as_dict(),
         controller_rejections=node.codec.rejections.as_dict() if node else None, timing=timing,
+        status=status, end_reasons=reasons, dropped=dropped, plausibility=plausibility,
+        faults=faults,
     )  # fmt: skip
     raise_if_failed(failure, result, run.meta, log.rows)
     return result
+
+
+def end_reasons(
+    gateway: GatewayStats,
+    controller: ControllerNodeStats | None,
+    controller_died: list[str],
+    timing: Mapping[str, float],
+) -> list[str]:
+    """Why a run that ran to its end is still not a clean run (empty: it is)."""
+    reasons = list(controller_died)
+    if gateway.safe_stop_at is not None:
+        reasons.append(f"plant safe stop at t = {gateway.safe_stop_at:.2f} s: "
+                       f"{gateway.safe_stop_reason}")  # fmt: skip
+    if gateway.controller_safe_stops:
+        reasons.append(f"controller commanded {gateway.controller_safe_stops} safe stop(s) "
+                       "(its input watchdog)")  # fmt: skip
+    if controller is not None and controller.exit_reason:
+        reasons.append(f"controller ended: {controller.exit_reason}")
+    if timing.get("loop_stalls", 0.0) > 0:
+        reasons.append(f"plant loop stalled {timing['loop_stalls']:.0f} time(s), longest "
+                       f"{timing['max_stall_ms']:.0f} ms (bound {timing['stall_bound_ms']:.0f} ms)")
+    return reasons
+
+
+def run_status(completed: bool, failure: BaseException | None, reasons: list[str]) -> str:
+    """``completed`` (clean), ``interrupted``, ``failed`` (an error) or ``faulted``."""
+    if failure is not None:
+        return "failed"
+    if not completed:
+        return "interrupted"
+    return "faulted" if reasons else "completed"
 
 
 def _stop_controller_process(proc: subprocess.Popen[str]) -> None:
@@ -309,12 +436,15 @@ def _lockstep(
     n: int,
     ts: float,
     timeout: float | None,
+    before_sample: Callable[[int], None] | None = None,
 ) -> dict[str, float]:
     """In-process (``node`` given): deliver, no waiting. Separate process: wait up to
     ``timeout`` per sample for the answer."""
     start = time.perf_counter()
     for k in range(n):
         check_interrupt()
+        if before_sample is not None:
+            before_sample(k)
         gateway.publish(k, k * ts)
         if node is not None and ctrl_bus is not None:
             drain(ctrl_bus, node)
@@ -324,9 +454,9 @@ def _lockstep(
             deadline = time.monotonic() + timeout
             while not gateway.answered(k):
                 remaining = deadline - time.monotonic()
-                if remaining <= 0 or drain(plant_bus, gateway, remaining) == 0:
+                if remaining <= 0 or drain(plant_bus, gateway, remaining, remaining) == 0:
                     break
-        recorder.drain()
+        recorder.drain(budget=timeout)
         gateway.advance(k, lockstep=True)
     elapsed = time.perf_counter() - start
     return {"steps_per_s": n / elapsed if elapsed > 0 else float("nan"), "wall_s": elapsed}
@@ -338,16 +468,27 @@ def _realtime(
     recorder: BusRecorder,
     n: int,
     period: float,
+    stale_samples: int = 3,
+    before_sample: Callable[[int], None] | None = None,
 ) -> dict[str, float]:
+    """Wall-clock pacing. A sample that starts more than ``stale_samples`` periods late is a
+    loop stall: counted, and the schedule restarts from now (no burst of catch-up samples)."""
     starts: list[float] = []
     latencies: list[float] = []
     late = 0
+    stalls, max_stall, bound = 0, 0.0, stale_samples * period
     t0 = time.perf_counter() + 0.05
     for k in range(n):
         check_interrupt()
+        if before_sample is not None:
+            before_sample(k)
         scheduled = t0 + k * period
         _sleep_until(scheduled)
         started = time.perf_counter()
+        if started - scheduled > bound:
+            stalls += 1
+            max_stall = max(max_stall, started - scheduled)
+            t0 = started - k * period  # re-anchor: the missed slots are not sent in a burst
         starts.append(started)
         gateway.publish(k, time.time())
         while not gateway.answered(k):
@@ -367,10 +508,12 @@ def _realtime(
             latencies.append(time.perf_counter() - started)
         else:
             late += 1
-        recorder.drain()
+        recorder.drain(budget=RECORD_BUDGET * period)
         gateway.advance(k, lockstep=False, now=time.perf_counter())
     jitter = [abs((b - a) - period) for a, b in itertools.pairwise(starts)]
-    timing: dict[str, float] = {"period_ms": period * 1e3, "late_answers": float(late)}
+    timing: dict[str, float] = {"period_ms": period * 1e3, "late_answers": float(late),
+                                "loop_stalls": float(stalls), "max_stall_ms": max_stall * 1e3,
+                                "stall_bound_ms": bound * 1e3}  # fmt: skip
     timing.update({f"jitter_{k}": v for k, v in percentiles_ms(jitter).items()})
     timing.update({f"latency_{k}": v for k, v in percentiles_ms(latencies).items()})
     return timing

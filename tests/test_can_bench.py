@@ -102,10 +102,11 @@ def test_bad_frames_are_counted_and_never_reach_the_controller(tmp_path: Path) -
         injector.shutdown()
     rejected = result.controller_rejections
     assert rejected is not None
-    for reason in (RejectReason.CRC, RejectReason.LENGTH, RejectReason.UNKNOWN_ID,
-                   RejectReason.EXTENDED_ID, RejectReason.REMOTE):  # fmt: skip
+    for reason in (RejectReason.CRC, RejectReason.LENGTH, RejectReason.REMOTE):
         assert rejected[reason.value] == 1, reason
-    assert result.plant_rejections[RejectReason.CRC.value] == 1  # the plant saw them too
+    # foreign ids never reach the codec: the node's receive filter (DBC receivers) drops them
+    assert rejected[RejectReason.UNKNOWN_ID.value] == rejected[RejectReason.EXTENDED_ID.value] == 0
+    assert not any(result.plant_rejections.values())  # pose ids are not the plant's to receive
     # The loop never noticed: every sample answered, same trajectory as without injection.
     assert result.gateway.missed_commands == 0
     clean = run_bench(load_scenario("paper"), "lyapunov",

@@ -4,12 +4,16 @@ Reads pose/reference frames, runs the law once per complete sample, writes comma
 diagnostics frames; commands a safe stop when its inputs are stale (no sample for more than
 --stale-after seconds, default 3 Ts). Prints ``ready`` once the bus is open; exits when the
 plant announces the end of the run (BenchControl FINISHED/ABORTED), or on SIGINT/SIGTERM.
+Exits 3, with the reason in its JSON report, when the plant is lost: no input sample for
+--plant-timeout seconds after the first one (default 5), or the --parent-pid process is gone.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import sys
 import time
 
 from canloop.options import numeric, parse_assignments
@@ -29,12 +33,18 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--option", action="append", metavar="NAME=VALUE")
     parser.add_argument("--stale-after", type=float,
                         help="input watchdog [s] (default 3 Ts; `canloop run` sets it)")
+    parser.add_argument("--plant-timeout", type=float, default=5.0,
+                        help="exit (code 3) after this many seconds without input [s]")
+    parser.add_argument("--parent-pid", type=int,
+                        help="exit (code 3) when this process is gone (`canloop run` sets it)")
+    parser.add_argument("--faults", metavar="SPEC", help="faults on what this node sends")
     parser.set_defaults(func=_main)
 
 
 def _main(args: argparse.Namespace) -> int:
-    from can_bridge.bus import open_bus, resolve_bus_config
+    from can_bridge.bus import open_node_bus, resolve_bus_config
     from can_bridge.controller_node import ControllerNode
+    from can_bridge.faults import FaultyBus, parse_faults
     from canloop.bench import serve
     from controllers.registry import make_controller
 
@@ -50,23 +60,47 @@ def _main(args: argparse.Namespace) -> int:
     interface, channel = resolve_bus_config(args.interface, args.channel)
     if interface == "virtual":
         raise CanloopError("the virtual interface is in-process only; use `canloop run`")
-    bus = open_bus(interface, channel)
     if args.stale_after is not None and args.stale_after <= 0:
         raise CanloopError("--stale-after must be positive")
-    node = ControllerNode(controller, bus.send, args.ts, stale_after=args.stale_after,
-                          clock=time.monotonic)  # fmt: skip
+    if args.plant_timeout <= 0:
+        raise CanloopError("--plant-timeout must be positive")
+    try:
+        faults = parse_faults(args.faults) if args.faults else []
+    except ValueError as error:
+        raise CanloopError(f"--faults: {error}") from None
+    bus = open_node_bus(interface, channel, receives="Controller")
+    io = bus
+    if faults:
+        from can_bridge.codec import Codec
+
+        command_id = Codec().message("ControlCommand").frame_id
+        io = FaultyBus(bus, faults, default_ids=(command_id,), cycle_id=command_id)
+    node = ControllerNode(controller, io.send, args.ts, stale_after=args.stale_after,
+                          clock=time.monotonic, plant_timeout=args.plant_timeout)  # fmt: skip
+    parent = args.parent_pid
+
+    def parent_alive() -> bool:
+        return os.getppid() == parent
+
     interrupted = False
     try:
         with deferred_interrupts():
             print("ready", flush=True)
             try:
-                serve(bus, node)
+                serve(io, node, parent_alive=parent_alive if parent is not None else None)
             except KeyboardInterrupt:
                 interrupted = True
     finally:
         bus.shutdown()
     report = {"samples": node.stats.samples, "watchdog_stops": node.stats.safe_stop_commands,
               "rejections": node.codec.rejections.as_dict(),
-              "listener_errors": node.stats.listener_errors}  # fmt: skip
+              "listener_errors": node.stats.listener_errors,
+              "exit_reason": node.stats.exit_reason,
+              "faults": dict(io.counts) if isinstance(io, FaultyBus) else {}}  # fmt: skip
     print(json.dumps(report), flush=True)
-    return 130 if interrupted else 0
+    if interrupted:
+        return 130
+    if node.stats.exit_reason:
+        print(f"canloop: controller exits: {node.stats.exit_reason}", file=sys.stderr)
+        return 3
+    return 0

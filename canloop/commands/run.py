@@ -26,6 +26,9 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=float, default=1.0,
                         help="lockstep: seconds to wait for the controller's answer")
     parser.add_argument("--log", type=Path, help="bus log (.log candump [default], .blf, .asc)")
+    parser.add_argument("--faults", metavar="SPEC",
+                        help="inject faults, e.g. 'drop@100+20;forge@150:steering=0.3' "
+                             "(docs/reliability.md)")
     parser.add_argument("-o", "--out", type=Path, help="run folder (default runs/<stamp>-...)")
 
 
@@ -39,7 +42,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 def run_bench_command(args: argparse.Namespace) -> int:
     """Shared by ``run`` and ``plant`` (which waits for an external controller)."""
-    from canloop.bench import BenchOptions, BenchResult, run_bench
+    from canloop.bench import FAULTED_EXIT, BenchOptions, BenchResult, run_bench
     from canloop.report import default_run_dir, write_run
     from canloop.scenarios import load_scenario
     from canloop.sim import RunAbortedError
@@ -51,6 +54,14 @@ def run_bench_command(args: argparse.Namespace) -> int:
         raise CanloopError("--rate must be positive")
     if args.timeout <= 0:
         raise CanloopError("--timeout must be positive")
+    faults: tuple = ()
+    if getattr(args, "faults", None):
+        from can_bridge.faults import parse_faults
+
+        try:
+            faults = tuple(parse_faults(args.faults))
+        except ValueError as error:
+            raise CanloopError(f"--faults: {error}") from None
     scenario = load_scenario(args.scenario)
     folder = args.out or default_run_dir(scenario.name, args.law)
     bench = BenchOptions(
@@ -58,7 +69,7 @@ def run_bench_command(args: argparse.Namespace) -> int:
         log_path=args.log or folder / "bus.log", timeout=args.timeout,
         period=1.0 / args.rate if args.rate else None,
         separate_process=None if args.spawn_controller else True,
-        spawn_controller=args.spawn_controller,
+        spawn_controller=args.spawn_controller, faults=faults,
     )  # fmt: skip
     with deferred_interrupts():
         try:
@@ -77,6 +88,9 @@ def run_bench_command(args: argparse.Namespace) -> int:
     print(metrics_text({args.law: result.run.metrics}), end="")
     _print_summary(result.summary())
     print(f"run folder: {folder}")
+    if result.status == "faulted":
+        print(f"canloop: run faulted: {'; '.join(result.end_reasons)}", file=sys.stderr)
+        return FAULTED_EXIT
     if not result.run.completed:
         print("canloop: run interrupted; partial results and the bus log were written",
               file=sys.stderr)
@@ -90,6 +104,14 @@ def _print_summary(summary: dict[str, object]) -> None:
           f"logged to {summary['bus_log']}")
     print(f"samples {summary['samples']}, missed commands {summary['missed_commands']}, "
           f"rejected frames at the plant {rejected or 0}")
+    implausible = {k: v for k, v in summary["plausibility"]["rejected"].items() if v}  # type: ignore[index]
+    if implausible:
+        print(f"implausible commands at the plant: {implausible}")
+    dropped = {k: v for k, v in summary["dropped_frames"].items() if v}  # type: ignore[union-attr]
+    if dropped:
+        print(f"DROPPED FRAMES (receive queues full): {dropped}")
+    if summary["faults"]["specs"]:  # type: ignore[index]
+        print(f"faults injected: {summary['faults']}")
     if summary["plant_safe_stop_at"] is not None:
         print(f"PLANT SAFE STOP at t = {summary['plant_safe_stop_at']:.1f} s: "
               f"{summary['plant_safe_stop_reason']}")

@@ -22,6 +22,7 @@ from core.planner import DEFAULT_CORNER_RADIUS, DEFAULT_TRANSITION_LENGTH, DEFAU
 from core.scenario.model import (
     FileReference,
     InitialOffset,
+    PlausibilityLimits,
     Scenario,
     WaypointReference,
     shared_data_dirs,
@@ -60,12 +61,14 @@ class ScenarioRules:
 
 
 _TOP_KEYS = ("name", "description", "ts", "duration", "reference", "limits", "plant",
-             "initial_offset", "gains", "controller_options")
+             "initial_offset", "gains", "controller_options", "plausibility")
 _WAYPOINT_KEYS = ("waypoints", "closed", "laps", "corner_radius", "transition_length",
                   "start_speed", "end_speed", "segment_max_speed")
 _FILE_KEYS = ("file", "format", "start_column")
 _LIMIT_KEYS = ("max_speed", "max_accel", "max_decel", "max_lateral_accel")
 _OFFSET_KEYS = ("longitudinal", "lateral", "heading", "speed")
+_PLAUSIBILITY_KEYS = ("max_steering", "max_steering_rate", "max_speed", "max_speed_rate", "action")
+PLAUSIBILITY_ACTIONS: tuple[str, ...] = ("reject", "limit")
 
 
 def list_scenarios() -> list[str]:
@@ -191,6 +194,7 @@ class _Parser:
             initial_offset=self.initial_offset(document.get("initial_offset", {})),
             gains=self.gains(document.get("gains", {})),
             controller_options=self.controller_options(document.get("controller_options", {})),
+            plausibility=self.plausibility(document.get("plausibility", {})),
             source=self.path,
             source_text=text,
         )
@@ -292,6 +296,19 @@ class _Parser:
                 raise self.fail(key, f"must be <= {variable.max:g} {variable.unit}, got {item}")
             parameters[name] = number
         return parameters
+
+    def plausibility(self, value: object) -> PlausibilityLimits:
+        table = self.table(value, "plausibility", _PLAUSIBILITY_KEYS)
+        defaults = PlausibilityLimits()
+        values: dict[str, Any] = {}
+        for name in ("max_steering", "max_steering_rate", "max_speed", "max_speed_rate"):
+            if name in table:
+                values[name] = self.number(table[name], f"plausibility.{name}", positive=True)
+        action = self.string(table.get("action", defaults.action), "plausibility.action")
+        if action not in PLAUSIBILITY_ACTIONS:
+            raise self.fail("plausibility.action",
+                            f"must be one of {', '.join(PLAUSIBILITY_ACTIONS)}, got {action!r}")
+        return PlausibilityLimits(**values, action=action)  # type: ignore[arg-type]
 
     def initial_offset(self, value: object) -> InitialOffset:
         table = self.table(value, "initial_offset", _OFFSET_KEYS)

@@ -86,6 +86,23 @@ class InitialOffset:
 
 
 @dataclass(frozen=True)
+class PlausibilityLimits:
+    """What the plant accepts of a command (``[plausibility]``; can_bridge/plausibility.py).
+
+    None means "derived by the bench": ``max_steering`` from the plant's ``steering_max``,
+    ``max_speed`` from the scenario's speed limit. Rates are per second of simulated time
+    (a step of one sample is rate * Ts). ``action``: ``reject`` (the command is not applied,
+    counted by reason) or ``limit`` (clamped to the limit, counted).
+    """
+
+    max_steering: float | None = None  # rad, |steering command|
+    max_steering_rate: float = 10.0  # rad/s, |command step| / Ts
+    max_speed: float | None = None  # m/s, |speed command|
+    max_speed_rate: float = 5.0  # m/s^2, increase of |speed command| / Ts (braking is free)
+    action: Literal["reject", "limit"] = "reject"
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One scenario file, validated. ``plant`` maps FMU parameter names to values."""
 
@@ -99,6 +116,7 @@ class Scenario:
     initial_offset: InitialOffset
     gains: dict[str, dict[str, float]]
     controller_options: dict[str, dict[str, object]]
+    plausibility: PlausibilityLimits = field(default_factory=PlausibilityLimits)
     source: Path | None = None
     source_text: str | None = None
     _cache: dict[str, ReferenceTrajectory] = field(
