@@ -68,6 +68,10 @@ class GatewayStats:
     safe_stop_at: float | None = None
     safe_stop_reason: str = ""
     listener_errors: list[str] = field(default_factory=list)
+    #: (sample k, what) for every sample with an anomaly: "rejected" (a frame failed the
+    #: codec's checks since the previous sample), "implausible:<reasons>", "missed",
+    #: "safe_stop" -- the reaction times of docs/reliability.md are read from here
+    events: list[tuple[int, str]] = field(default_factory=list)
 
 
 class PlantGateway(can.Listener):
@@ -105,6 +109,7 @@ class PlantGateway(can.Listener):
         self._since_valid = 0
         self._safe_stop = False
         self._published: tuple[VehiclePose, VehiclePose, ReferenceSample] | None = None
+        self._rejected_seen = 0
 
     # --- sample k out ------------------------------------------------------------------------
 
@@ -167,6 +172,10 @@ class PlantGateway(can.Listener):
             raise RuntimeError("advance() before publish()")
         truth, measured, reference = self._published
         c = sample_counter(k)
+        rejected = self.codec.rejections.total()
+        if rejected != self._rejected_seen:
+            self._rejected_seen = rejected
+            self.stats.events.append((k, "rejected"))
         if lockstep:
             received = self.commands.get(c)
         else:
@@ -192,6 +201,7 @@ class PlantGateway(can.Listener):
         else:
             self._since_valid += 1
             self.stats.missed_commands += 1
+            self.stats.events.append((k, "missed"))
             if self._since_valid > self.stale_samples:
                 self._enter_safe_stop(k, f"no valid command for {self._since_valid} samples")
         internals = dict(_NO_INTERNALS)
@@ -214,17 +224,19 @@ class PlantGateway(can.Listener):
             return None
         sample = received.value
         assert isinstance(sample, CommandSample)
-        if self.plausibility is None:
+        if self.plausibility is None or self._safe_stop:  # after the latch nothing is applied
             return sample.command
         command, reasons = self.plausibility.check(sample, self._applied)
         if reasons:
             self.stats.implausible_commands += 1
+            self.stats.events.append((self.stats.samples, "implausible:" + "+".join(reasons)))
         return command
 
     def _enter_safe_stop(self, k: int, reason: str) -> None:
         if self._safe_stop:
             return
         self._safe_stop = True
+        self.stats.events.append((k, "safe_stop"))
         self.stats.safe_stop_at = k * self.ts
         self.stats.safe_stop_reason = reason
         self._applied = Command(self._applied.steering_angle, 0.0)

@@ -353,6 +353,8 @@ def run_bench(
         stop.set()
         if proc is not None and proc.poll() is None:
             proc.kill()
+        for wrapper in wrappers.values():
+            wrapper.shutdown()  # and the bus it wraps
         for bus in buses:
             bus.shutdown()
         close_plant(plant)
