@@ -64,6 +64,12 @@ class SpeedLimits:
             object.__setattr__(self, name, float(value))
 
 
+#: Largest profile grid / reference sample count a plan may have (a typo such as a 1e12 m
+#: corner radius must be an error, not an attempt to allocate terabytes): 2e6 samples are
+#: 55 h at Ts = 0.1 s, 16 MB per signal.
+MAX_PLAN_POINTS = 2_000_000
+
+
 def plan_path(
     waypoints: Sequence[tuple[float, float]],
     closed: bool = False,
@@ -87,6 +93,10 @@ def plan_speed_profile(
     if not (math.isfinite(profile_step) and profile_step > 0.0):
         raise ValueError(f"profile_step must be finite and > 0, got {profile_step!r}")
     breakpoints = path.breakpoints()
+    points = laps * (path.length / profile_step + len(breakpoints))
+    if not points <= MAX_PLAN_POINTS:
+        raise ValueError(f"the path ({laps} x {path.length:.6g} m) needs {points:.3g} profile "
+                         f"points at {profile_step:g} m, more than the limit {MAX_PLAN_POINTS:,}")
     grid = [np.array([0.0])]
     for lap in range(laps):
         offset = lap * path.length
@@ -118,6 +128,10 @@ def plan_speed_profile(
 
 def sample_reference(path: CornerPath, profile: SpeedProfile, ts: float) -> ReferenceTrajectory:
     """Step 3: sub-waypoints every ``ts`` seconds while the virtual car runs the profile."""
+    samples = profile.duration / ts * (1.0 + _TIME_SLACK) + 1
+    if not samples <= MAX_PLAN_POINTS:
+        raise ValueError(f"the reference lasts {profile.duration:.6g} s: {samples:.3g} samples "
+                         f"at Ts = {ts:g} s, more than the limit {MAX_PLAN_POINTS:,}")
     count = math.floor(profile.duration / ts * (1.0 + _TIME_SLACK)) + 1
     t = np.arange(count) * ts
     s, speed, accel = profile.at_time(t)

@@ -59,9 +59,13 @@ def _checked_parameters(
             )
         kind = BY_NAME[name].kind
         if kind == "Real":
-            checked[name] = float(value)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"plant parameter {name!r} must be a number, got {value!r}")
+            checked[name] = float(value)  # NaN/inf go on: the FMU rejects them with its reason
         elif kind == "Integer":
-            if isinstance(value, bool) or int(value) != value:
+            if isinstance(value, bool) or not isinstance(value, int | float) or not (
+                math.isfinite(value) and int(value) == value
+            ):
                 raise ValueError(f"plant parameter {name!r} must be an integer, got {value!r}")
             checked[name] = int(value)
         else:

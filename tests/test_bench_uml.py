@@ -233,8 +233,12 @@ def test_canplayer_replays_a_bench_log(guest: dict[str, dict]) -> None:
 def test_realtime_run_over_vcan0(guest: dict[str, dict], rate: float,
                                  capsys: pytest.CaptureFixture[str]) -> None:
     check = section(guest, f"realtime_{rate:g}")
-    assert check["returncode"] == 0, check["stderr"]
     summary = bench_json(check["folder"])
+    if rate == 10.0:  # 300 ms bounds: no stall of the guest comes near them
+        assert check["returncode"] == 0, check["stderr"]
+    else:  # 30 ms at 100 Hz: a stall or a safe stop may happen; then it is reported (exit 3)
+        assert check["returncode"] == (0 if summary["status"] == "completed" else 3)
+        assert bool(summary["end_reasons"]) is (summary["status"] == "faulted")
     timing = summary["timing"]
     assert summary["samples"] == guest_checks.REALTIME_RUNS[rate]
     assert timing["period_ms"] == pytest.approx(1e3 / rate)
@@ -268,10 +272,12 @@ def test_realtime_run_over_vcan0(guest: dict[str, dict], rate: float,
 @pytest.mark.uml
 def test_plant_safe_stop_when_the_controller_process_dies(guest: dict[str, dict]) -> None:
     check = section(guest, "plant_watchdog")
-    assert check["returncode"] == 0, check["stderr"]
+    assert check["returncode"] == 3, check["stderr"]  # a faulted run (docs/reliability.md)
+    assert check["stderr"].startswith("canloop: run faulted: plant safe stop at t =")
     assert check["controller_returncode"] == -signal.SIGKILL
     assert check["commands_before_kill"] == guest_checks.KILL_AFTER
     summary = bench_json(check["folder"])
+    assert summary["status"] == run_json(check["folder"])["status"] == "faulted"
     assert summary["samples"] == guest_checks.WATCHDOG_STEPS
     assert "no valid command" in summary["plant_safe_stop_reason"]
     signals = read_signals(Path(check["folder"]))

@@ -1,0 +1,177 @@
+"""Attacks and faults on a real SocketCAN vcan0 (User-Mode Linux) with can-utils: a forged
+command, stale answers from a frozen controller, a ``cangen`` flood, and killed processes.
+
+One guest boot runs tests/uml_fault_checks.py; the assertions here read its JSON result and
+the run folders it left on the shared filesystem. Real-time bounds are the documented ones
+(docs/reliability.md) with generous margins for a loaded 2-core host. Skips when UML is
+unusable, fails instead when CANLOOP_REQUIRE_UML=1 (CI).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+import uml_fault_checks as checks
+from uml_support import require_uml
+
+from can_bridge import uml
+from can_bridge.codec import Codec, Decoded, RunState
+from core.runlog import read_signals
+from dbc import load_database
+
+REPO = Path(__file__).resolve().parents[1]
+GUEST_SCRIPT = REPO / "tests" / "uml_fault_checks.py"
+GUEST_TIMEOUT = 900.0  # s
+FRAMES_PER_SAMPLE = 10  # 7 from the plant, 3 from the controller
+MARGIN = 0.5  # s added to every wall-clock bound (a loaded VM's scheduler)
+
+pytestmark = pytest.mark.uml
+
+
+@pytest.fixture(scope="module")
+def guest(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
+    require_uml(can_utils=True)
+    work = tmp_path_factory.mktemp("uml-faults")
+    result_file = work / "result.json"
+    result = uml.run_in_uml([sys.executable, str(GUEST_SCRIPT), str(result_file), str(work)],
+                            cwd=REPO, timeout=GUEST_TIMEOUT)  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    return json.loads(result_file.read_text())
+
+
+def section(guest: dict[str, dict], name: str) -> dict:
+    check = guest[name]
+    assert "error" not in check, f"{name}: {check['error']}"
+    return check
+
+
+def bench_json(folder: str | Path) -> dict:
+    return json.loads((Path(folder) / "bench.json").read_text())
+
+
+def run_json(folder: str | Path) -> dict:
+    return json.loads((Path(folder) / "run.json").read_text())
+
+
+def assert_status_consistent(check: dict, folder: Path) -> dict:
+    """Exit code, run.json and bench.json agree; a faulted run says why."""
+    summary, run = bench_json(folder), run_json(folder)
+    assert run["status"] == summary["status"] and run["end_reasons"] == summary["end_reasons"]
+    assert run["completed"] is (summary["status"] == "completed")
+    expected = {"completed": 0, "faulted": 3}[summary["status"]]
+    assert check["returncode"] == expected, check["stderr"]
+    assert bool(summary["end_reasons"]) is (summary["status"] == "faulted")
+    return summary
+
+
+def heartbeat_times(log: Path) -> dict[int, float]:
+    """Wall time of each RUNNING heartbeat by sample index (real time: time.time())."""
+    codec, times = Codec(), {}
+    for msg in can.LogReader(log):
+        decoded = codec.decode_stateless(msg)
+        if isinstance(decoded, Decoded) and decoded.message_name == "BenchControl" and (
+            decoded.signals["RunState"] == RunState.RUNNING
+        ):
+            times[int(decoded.signals["SampleIndex"])] = msg.timestamp
+    return times
+
+
+def test_forged_commands_are_never_applied(guest: dict[str, dict]) -> None:
+    check = section(guest, "forged")
+    folder = Path(check["folder"])
+    summary = assert_status_consistent(check, folder)
+    assert check["forged_sent"] >= (checks.FORGED_STEPS - checks.FORGE_FROM) // 2
+    limit = summary["plausibility"]["limits"]["max_speed"]
+    assert limit < checks.FORGED_SPEED
+    speed_cmd = read_signals(folder)["speed_cmd"]
+    assert speed_cmd.max() <= limit  # 25 m/s never reached the plant's actuators
+    # every forged frame was refused: by plausibility, or by the alive-counter check
+    refused = summary["implausible_commands"] + summary["plant_rejections"]["counter"]
+    assert refused >= check["forged_sent"]
+    assert summary["plausibility"]["rejected"]["speed_range"] > 0
+
+
+def test_stale_answers_of_a_frozen_controller_are_not_applied(guest: dict[str, dict]) -> None:
+    check = section(guest, "stale")
+    folder = Path(check["folder"])
+    summary = assert_status_consistent(check, folder)
+    assert summary["status"] == "faulted"
+    assert "no valid command" in summary["plant_safe_stop_reason"]
+    period = 1.0 / checks.STALE_RATE
+    stop = round(summary["plant_safe_stop_at"] / 0.1)  # sample index (simulated Ts = 0.1 s)
+    beats = heartbeat_times(folder / "bus.log")
+    # the stated bound: the 4th period without a fresh command (+ margin for the VM)
+    assert beats[stop] <= check["stopped_at"] + 4 * period + MARGIN
+    signals = read_signals(folder)
+    assert (signals["speed_cmd"][stop:] == 0.0).all()  # the backlog after SIGCONT: not applied
+    assert summary["samples"] == checks.STALE_STEPS
+
+
+def test_a_cangen_flood_neither_freezes_the_loop_nor_loses_frames_silently(
+    guest: dict[str, dict],
+) -> None:
+    check = section(guest, "flood")
+    folder = Path(check["folder"])
+    summary = assert_status_consistent(check, folder)
+    timing = summary["timing"]
+    assert timing["stall_bound_ms"] == pytest.approx(3e3 / checks.FLOOD_RATE)
+    assert timing["loop_stalls"] == 0, timing  # never late by more than 3 periods
+    assert not any("stalled" in reason for reason in summary["end_reasons"])
+    assert summary["plant_rejections"]["unknown_id"] == 0  # kernel filter: never in Python
+    assert summary["samples"] == checks.FLOOD_STEPS
+    # every bench frame is in the log, or counted as dropped (never silently lost)
+    bench_ids = {m.frame_id for m in load_database().messages}
+    logged = [m.arbitration_id for m in can.LogReader(folder / "bus.log")]
+    assert len(logged) == summary["frames_logged"]
+    bench_logged = sum(1 for i in logged if i in bench_ids)
+    flood_logged = sum(1 for i in logged if i == checks.FLOOD_ID)
+    dropped = summary["dropped_frames"]["recorder"]
+    assert isinstance(dropped, int)
+    assert bench_logged + dropped >= checks.FLOOD_STEPS * FRAMES_PER_SAMPLE + 1
+    assert flood_logged > 0  # the flood happened, and the recorder (unfiltered) saw it
+    beats = heartbeat_times(folder / "bus.log")
+    during = [k for k, t in beats.items() if check["flood_started"] <= t <= check["flood_ended"]]
+    assert len(during) >= 0.5 * checks.FLOOD_SECONDS * checks.FLOOD_RATE  # it kept sampling
+    print(f"\nflood: {flood_logged} flood frames logged, {dropped} dropped, "
+          f"max lateness {timing['max_stall_ms']:.0f} ms, jitter p99 {timing['jitter_p99_ms']:.1f} "
+          f"ms, missed {summary['missed_commands']}, status {summary['status']}")
+
+
+def test_controller_exits_when_its_plant_is_killed(guest: dict[str, dict]) -> None:
+    check = section(guest, "kill_plant")
+    assert check["plant_returncode"] == -signal.SIGKILL
+    assert check["returncode"] == 3, check["stderr"]
+    report = json.loads(check["stdout"].strip().splitlines()[-1])
+    assert report["exit_reason"].startswith("plant lost: no pose frames for")
+    assert "canloop: controller exits: plant lost" in check["stderr"]
+    assert checks.PLANT_TIMEOUT <= check["exited_after"] <= checks.PLANT_TIMEOUT + 3 * MARGIN
+
+
+def test_controller_exits_when_the_bench_is_killed(guest: dict[str, dict]) -> None:
+    check = section(guest, "kill_parent")
+    assert check["returncode"] == -signal.SIGKILL
+    assert not check["controller_alive"]
+    assert check["exited_after"] <= 2.0 + MARGIN  # parent checked every quarter period
+
+
+def test_a_killed_controller_ends_the_run_faulted(guest: dict[str, dict]) -> None:
+    check = section(guest, "kill_controller")
+    folder = Path(check["folder"])
+    summary = assert_status_consistent(check, folder)
+    assert summary["status"] == "faulted"
+    reasons = summary["end_reasons"]
+    assert any(r.startswith(f"controller process exited with code {-signal.SIGKILL}")
+               for r in reasons), reasons  # fmt: skip
+    assert any(r.startswith("plant safe stop") for r in reasons), reasons
+    assert summary["samples"] == checks.KILL_STEPS
+    stop = round(summary["plant_safe_stop_at"] / 0.1)
+    assert stop == checks.KILL_AT + 3  # lockstep: the 4th sample without a command
+    assert "canloop: run faulted:" in check["stderr"]
+    speed = read_signals(folder)["speed_cmd"]
+    assert (speed[stop:] == 0.0).all() and np.all(speed[checks.KILL_AT - 5:checks.KILL_AT] > 0)
