@@ -250,6 +250,10 @@ def run_bench(
         separate = interface != "virtual"
     if separate and interface == "virtual":
         raise CanloopError("the virtual interface is in-process only: no separate controller")
+    if separate and not bench.spawn_controller and any(f.side == "controller"
+                                                       for f in bench.faults):  # fmt: skip
+        raise CanloopError("--faults: an external controller's frames cannot be faulted here; "
+                           "use side=plant, or give the controller process --faults")
     if plant_factory is None:
         plant_factory = fmu_plant_factory(fmi_version)
     log = SignalLog(n)

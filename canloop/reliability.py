@@ -142,18 +142,50 @@ def markdown(rows: list[FaultRow]) -> str:
     return "\n".join([HEADER, *(row.markdown() for row in rows)]) + "\n"
 
 
+def scenario_limits() -> list[str]:
+    """Markdown rows: each bundled scenario's plausibility limits as the bench resolves them."""
+    from can_bridge.plausibility import ResolvedLimits
+    from core.errors import CanloopError
+    from core.scenario import list_scenarios
+    from fmu.variables import BY_NAME
+
+    rows = ["| scenario | max steering [rad] | max steering step [rad/sample] | max speed [m/s] "
+            "| max speed rise [m/s per sample] | action |", "|---|---|---|---|---|---|"]
+    for name in list_scenarios():
+        scenario = load_scenario(name)
+        steering_max = scenario.plant.get("steering_max", BY_NAME["steering_max"].start)
+        try:
+            speed_max = float(np.max(np.abs(scenario.build_reference().speed)))
+        except CanloopError:
+            rows.append(f"| `{name}` | reference data absent: derived at run time | | | | |")
+            continue
+        lim = ResolvedLimits.resolve(scenario.plausibility, speed_max=speed_max,
+                                     steering_max=float(steering_max))  # fmt: skip
+        rows.append(f"| `{name}` | {lim.max_steering:.4f} "
+                    f"| {lim.max_steering_rate * scenario.ts:.3f} | {lim.max_speed:.2f} "
+                    f"| {lim.max_speed_rate * scenario.ts:.3f} | {lim.action} |")  # fmt: skip
+    return rows
+
+
+LIMITS_BEGIN = "<!-- limits-table:begin (scripts/fault-table) -->"
+LIMITS_END = "<!-- limits-table:end -->"
 BEGIN = "<!-- fault-table:begin (scripts/fault-table) -->"
 END = "<!-- fault-table:end -->"
 
 
-def write_doc(path: Path, rows: list[FaultRow]) -> None:
-    """Replace the table between BEGIN and END in ``path`` (docs/reliability.md)."""
-    text = path.read_text()
-    head, sep, rest = text.partition(BEGIN)
-    _, sep2, tail = rest.partition(END)
+def _replace(text: str, begin: str, end: str, body: str) -> str:
+    head, sep, rest = text.partition(begin)
+    _, sep2, tail = rest.partition(end)
     if not sep or not sep2:
-        raise ValueError(f"{path}: markers {BEGIN!r} / {END!r} not found")
-    path.write_text(f"{head}{BEGIN}\n{markdown(rows)}{END}{tail}")
+        raise ValueError(f"markers {begin!r} / {end!r} not found")
+    return f"{head}{begin}\n{body}{end}{tail}"
+
+
+def write_doc(path: Path, rows: list[FaultRow]) -> None:
+    """Replace the two generated tables in ``path`` (docs/reliability.md)."""
+    text = _replace(path.read_text(), BEGIN, END, markdown(rows))
+    text = _replace(text, LIMITS_BEGIN, LIMITS_END, "\n".join(scenario_limits()) + "\n")
+    path.write_text(text)
 
 
 def main(argv: list[str] | None = None) -> int:

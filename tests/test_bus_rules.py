@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import can
+import numpy as np
 import pytest
 
 from can_bridge.bus import (
@@ -29,13 +30,14 @@ from can_bridge.recorder import BusRecorder
 from canloop.bench import BenchOptions, run_bench, serve
 from canloop.reliability import BEGIN, END, FAULTS, measure
 from canloop.scenarios import load_scenario
-from canloop.sim import plant_parameters
+from canloop.sim import plant_parameters, run_closed_loop
 from controllers.registry import make_controller
 from core.errors import CanloopError
 from core.runlog import SignalLog
-from core.scenario import PlausibilityLimits
+from core.scenario import PlausibilityLimits, list_scenarios
 from core.types import Command, ReferenceSample, VehiclePose
 from fmu.plant import Plant
+from fmu.variables import BY_NAME
 
 REPO = Path(__file__).resolve().parents[1]
 CODEC = Codec()
@@ -468,3 +470,25 @@ def test_a_loop_stall_is_reported_and_not_caught_up_in_a_burst(tmp_path: Path) -
     # (a burst would send them back to back)
     beats = [m.timestamp for m in can.LogReader(log) if m.arbitration_id == BENCH_ID][:30]
     assert beats[29] - beats[10] >= 0.95 * 19 * 0.02
+
+
+@pytest.mark.parametrize("name", list_scenarios())
+def test_no_bundled_scenario_trips_its_own_plausibility_limits(name: str) -> None:
+    """Both laws' commands on every bundled scenario pass the limits the bench resolves (the
+    CAN run's commands equal these quantized in-process ones bit for bit)."""
+    scenario = load_scenario(name)
+    try:
+        speed_max = float(np.max(np.abs(scenario.build_reference().speed)))
+    except CanloopError as error:
+        pytest.skip(str(error))
+    steering_max = scenario.plant.get("steering_max", BY_NAME["steering_max"].start)
+    limits = ResolvedLimits.resolve(scenario.plausibility, speed_max=speed_max,
+                                    steering_max=float(steering_max))  # fmt: skip
+    for law in ("lyapunov", "smc"):
+        columns = run_closed_loop(scenario, law, quantize=True).columns
+        check = PlausibilityCheck(limits, scenario.ts)
+        last = Command(0.0, 0.0)
+        for steering, speed in zip(columns["steering_cmd"], columns["speed_cmd"], strict=True):
+            applied, reasons = check.check(command(float(steering), float(speed)), last)
+            assert reasons == [], (law, steering, speed, last)
+            last = applied  # type: ignore[assignment]

@@ -42,7 +42,8 @@ STEPS = 100  # samples per lockstep run (10 s of the paper's circuit)
 #: 3 periods = 30 ms, shorter than the guest's scheduling stalls (up to ~60 ms seen), so a
 #: safe stop may happen there; at 10 Hz (300 ms) it must not.
 REALTIME_RUNS = {100.0: 200, 10.0: 30}
-WATCHDOG_STEPS = 60  # the stop comes at ~33; 3 m/s -> 0 takes ~10 samples
+WATCHDOG_STEPS = 120  # the stop comes at ~33; 3 m/s -> 0 takes ~10 samples; the rest is
+# slack for the observer, which must see 30 commands and kill before the plant is done
 KILL_AFTER = 30  # commands seen on the bus before the controller is killed
 FED_SAMPLES = 5  # input samples given to the controller before its inputs go silent
 FED_SPEED = 2.0  # m/s, reference: a straight line along +x

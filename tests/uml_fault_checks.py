@@ -6,8 +6,8 @@ Usage (in the guest):  python tests/uml_fault_checks.py RESULT.json WORK_DIR
 Checks (each records what it saw; the host-side tests assert on it):
 
 - ``forged``: ``canloop run`` in real time over vcan0 while an attacker on the bus answers
-  every pose frame with a forged ControlCommand (valid E2E CRC and counter, from the public
-  DBC) asking for 25 m/s, sent with ``cansend``;
+  every heartbeat with a forged ControlCommand for the next sample (valid E2E CRC and counter,
+  from the public DBC) asking for 25 m/s, sent with ``cansend``;
 - ``stale``: ``canloop run`` in real time at 50 Hz; its controller process is SIGSTOPped for
   STALE_PAUSE seconds, then SIGCONTed (it answers its backlog of old samples);
 - ``flood``: ``cangen vcan0 -I 1 -g 0`` for FLOOD_SECONDS during a real-time run at 10 Hz;
@@ -97,8 +97,9 @@ def alive(pid: int) -> bool:
 
 
 def check_forged(work: Path) -> dict[str, object]:
-    """The attacker listens and, for each pose frame of sample k >= FORGE_FROM, cansends a
-    ControlCommand with k's counter and a valid CRC asking for FORGED_SPEED."""
+    """The attacker listens and, for each heartbeat of sample k >= FORGE_FROM, cansends a
+    ControlCommand with the counter of sample k + 1 (so it is on the bus before the real
+    answer, whatever cansend's start-up costs) and a valid CRC, asking for FORGED_SPEED."""
     from can_bridge.codec import Codec, ControlMode
     from core.types import Command
 
@@ -122,7 +123,7 @@ def check_forged(work: Path) -> dict[str, object]:
                 k = int.from_bytes(bytes(msg.data[2:6]), "little")
                 if k < FORGE_FROM:
                     continue
-                frame = frames[k % 16]
+                frame = frames[(k + 1) % 16]  # ahead of the real controller: next sample's
                 subprocess.run(["cansend", CHANNEL,
                                 f"{frame.arbitration_id:03X}#{bytes(frame.data).hex()}"],
                                check=False, timeout=10)  # fmt: skip
