@@ -67,13 +67,16 @@ class FaultSpec:
     def text(self) -> str:
         """The spec back as text (for reports)."""
         window = f"@{self.start}" + (f"+{self.duration}" if self.duration is not None else "")
-        keys = dict(self.params)
+        keys: dict[str, object] = {k: f"{v:g}" for k, v in self.params.items()}
         if self.probability != 1.0:
-            keys["p"] = self.probability
+            keys["p"] = repr(self.probability)
+        if self.ids is not None:
+            keys["ids"] = "/".join(f"0x{i:X}" for i in self.ids)
+        if self.seed:
+            keys["seed"] = self.seed
         if self.side != "controller":
-            keys["side"] = self.side  # type: ignore[assignment]
-        tail = ",".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                        for k, v in keys.items())  # fmt: skip
+            keys["side"] = self.side
+        tail = ",".join(f"{k}={v}" for k, v in keys.items())
         return self.kind + window + (f":{tail}" if tail else "")
 
 

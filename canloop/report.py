@@ -52,7 +52,9 @@ def write_run(folder: Path, result: RunResult, plots: bool = True) -> Path:
         },
     )
     write_json(folder / "metrics.json", result.metrics.as_dict())
-    status = "" if result.completed else " (INTERRUPTED: partial run)"
+    faulted = result.meta.get("status") == "faulted"
+    status = ("" if result.completed else " (FAULTED: see end_reasons in run.json)" if faulted
+              else " (INTERRUPTED: partial run)")  # fmt: skip
     title = f"{scenario.name}, {result.law}{status}"
     (folder / "metrics.md").write_text(metrics_markdown({result.law: result.metrics}, title))
     if plots:

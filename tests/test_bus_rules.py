@@ -355,10 +355,12 @@ def test_fault_spec_rejections_have_a_reason(text: str, message: str) -> None:
 
 
 def test_fault_specs_round_trip_through_text() -> None:
-    specs = parse_faults("drop@5+3:p=0.5,seed=2; forge@9:steering=0.2,side=plant;kill@40")
-    assert [s.kind for s in specs] == ["drop", "forge", "kill"]
+    specs = parse_faults("drop@5+3:p=0.5,seed=2,ids=0x100/0x300; forge@9:steering=0.2,"
+                         "side=plant;kill@40;babble:n=7,id=0x12")  # fmt: skip
+    assert [s.kind for s in specs] == ["drop", "forge", "kill", "babble"]
     assert (specs[0].start, specs[0].duration, specs[0].probability) == (5, 3, 0.5)
-    assert parse_faults(";".join(s.text() for s in specs))[1:] == specs[1:]
+    assert (specs[0].ids, specs[0].seed) == ((0x100, 0x300), 2)
+    assert parse_faults(";".join(s.text() for s in specs)) == specs
 
 
 class _Pair:
