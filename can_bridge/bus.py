@@ -158,12 +158,12 @@ SO_RXQ_OVFL = 40
 def receive_filters(node: str, db: Any = None) -> list[dict[str, Any]]:
     """python-can ``can_filters`` passing exactly the frames the DBC lists ``node`` as a
     receiver of (every other id is dropped by the kernel on SocketCAN, in software on the
-    virtual bus, before any Python code sees it)."""
+    virtual bus, before any Python code sees it); ``node="*"``: every DBC message."""
     from dbc import load_database
 
     database = db if db is not None else load_database()
     ids = sorted(m.frame_id for m in database.messages
-                 if any(node in signal.receivers for signal in m.signals))  # fmt: skip
+                 if node == "*" or any(node in s.receivers for s in m.signals))  # fmt: skip
     if not ids:
         raise ValueError(f"the DBC lists no message received by node {node!r}")
     return [{"can_id": frame_id, "can_mask": 0x7FF, "extended": False} for frame_id in ids]

@@ -200,7 +200,7 @@ class FaultyBus(can.BusABC):
             self.cycle_id = msg.arbitration_id
         if msg.arbitration_id == self.cycle_id:
             self.cycle += 1
-            self._new_cycle(timeout)
+            self._new_cycle(timeout, msg.timestamp)
         if self.killed:
             self.counts["kill"] += 1
             return
@@ -217,7 +217,7 @@ class FaultyBus(can.BusABC):
 
     # --- faults ----------------------------------------------------------------------------
 
-    def _new_cycle(self, timeout: float | None) -> None:
+    def _new_cycle(self, timeout: float | None, timestamp: float) -> None:
         for i, spec in enumerate(self.faults):
             if not spec.active(self.cycle):
                 continue
@@ -228,8 +228,9 @@ class FaultyBus(can.BusABC):
                 rng = self._rngs[i]
                 for _ in range(int(spec.params.get("n", 100))):
                     self.counts["babble"] += 1
-                    self.bus.send(can.Message(arbitration_id=frame_id, is_extended_id=False,
-                                              data=rng.randbytes(8)), timeout)  # fmt: skip
+                    self.bus.send(can.Message(timestamp=timestamp, arbitration_id=frame_id,
+                                              is_extended_id=False, data=rng.randbytes(8)),
+                                  timeout)  # fmt: skip
         due = [frame for cycle, frame in self._delayed if cycle <= self.cycle]
         self._delayed = [(c, f) for c, f in self._delayed if c > self.cycle]
         if not self.killed:

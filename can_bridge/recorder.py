@@ -49,6 +49,10 @@ class BusRecorder:
         self.frames += count
         return count
 
+    def dropped_frames(self) -> dict[str, int | None]:
+        """Frames lost before they could be written, by receive socket."""
+        return {"recorder": self.dropped}
+
     @property
     def dropped(self) -> int | None:
         """Frames the recording bus lost before they could be written (None: unknown)."""
@@ -75,3 +79,53 @@ class BusRecorder:
             self.drain()
         finally:
             self.writer.stop()
+
+
+class SplitRecorder(BusRecorder):
+    """A recorder whose bench frames cannot be lost to a flood of other frames.
+
+    ``bench_bus`` is filtered to the DBC's ids (kernel filter on SocketCAN): a babbling node on
+    a foreign id never fills its queue, so every bench frame reaches the log. ``bus`` is
+    unfiltered and contributes every *other* frame (its copies of bench frames are skipped);
+    under a flood it overflows first, counted as ``recorder_foreign``. Each drain writes its
+    batch in kernel-timestamp order (stable: in lockstep the bench frames keep their order);
+    under a flood, foreign frames read late may follow bench frames that are younger.
+    """
+
+    def __init__(self, path: Path, bus: can.BusABC, bench_bus: can.BusABC,
+                 bench_ids: frozenset[int]) -> None:  # fmt: skip
+        super().__init__(path, bus)
+        self.bench_bus = bench_bus
+        self.bench_ids = bench_ids
+
+    def _is_bench(self, msg: can.Message) -> bool:
+        return not msg.is_extended_id and msg.arbitration_id in self.bench_ids
+
+    def drain(self, timeout: float = 0.0, budget: float | None = None) -> int:
+        """Every waiting bench frame, then other frames for at most ``budget`` seconds."""
+        deadline = None if budget is None else time.perf_counter() + budget
+        batch: list[can.Message] = []
+        msg = self.bench_bus.recv(timeout)
+        while msg is not None:
+            batch.append(msg)
+            msg = self.bench_bus.recv(0.0)
+        read = 0
+        msg = self.bus.recv(0.0)
+        while msg is not None:
+            read += 1
+            if not self._is_bench(msg):
+                batch.append(msg)
+            if deadline is not None and not read % 16 and time.perf_counter() > deadline:
+                break
+            msg = self.bus.recv(0.0)
+        batch.sort(key=lambda m: m.timestamp)
+        for frame in batch:
+            self.writer.on_message_received(frame)
+        self.frames += len(batch)
+        return len(batch)
+
+    def dropped_frames(self) -> dict[str, int | None]:
+        from can_bridge.bus import dropped_frames
+
+        return {"recorder": dropped_frames(self.bench_bus),
+                "recorder_foreign": dropped_frames(self.bus)}  # fmt: skip

@@ -41,7 +41,7 @@ from can_bridge.controller_node import ControllerNode, ControllerNodeStats
 from can_bridge.faults import FaultSpec, FaultyBus
 from can_bridge.gateway import GatewayStats, PlantGateway
 from can_bridge.plausibility import PlausibilityCheck, ResolvedLimits
-from can_bridge.recorder import BusRecorder
+from can_bridge.recorder import BusRecorder, SplitRecorder
 from canloop.sim import (
     PlantLike,
     RunResult,
@@ -278,12 +278,15 @@ def run_bench(
     completed = False
     failure: Exception | None = None
     controller_died: list[str] = []
+    ctrl_inner: can.BusABC | None = None
     plant = plant_factory(params)
     try:
         plant_bus = open_node_bus(interface, channel, receives="PlantGateway")
         buses.append(plant_bus)
         record_bus = open_node_bus(interface, channel)
         buses.append(record_bus)
+        record_bench_bus = open_node_bus(interface, channel, receives="*")
+        buses.append(record_bench_bus)
         if plant_faults:
             plant_bus = wrappers["plant"] = FaultyBus(
                 plant_bus, list(plant_faults), codec=codec_ids,
@@ -296,7 +299,7 @@ def run_bench(
                                     passed)  # fmt: skip
             proc = _start_controller_process(argv, bench.startup_timeout)
         elif not separate:
-            ctrl_bus = open_node_bus(interface, channel, receives="Controller")
+            ctrl_bus = ctrl_inner = open_node_bus(interface, channel, receives="Controller")
             buses.append(ctrl_bus)
             if controller_faults:
                 ctrl_bus = wrappers["controller"] = FaultyBus(
@@ -324,7 +327,8 @@ def run_bench(
                 controller_died.append(f"controller process exited with code "
                                        f"{proc.returncode} before sample {k}")  # fmt: skip
 
-        with BusRecorder(bench.log_path, record_bus) as recorder:
+        bench_ids = frozenset(m.frame_id for m in codec_ids.db.messages)
+        with SplitRecorder(bench.log_path, record_bus, record_bench_bus, bench_ids) as recorder:
             try:
                 if bench.mode == "lockstep":
                     timing = _lockstep(gateway, plant_bus, node, ctrl_bus, recorder, n, ts,
@@ -365,9 +369,9 @@ def run_bench(
     columns = recorded_columns(log, failure)
     reasons = end_reasons(gateway.stats, node.stats if node else None, controller_died, timing)
     status = run_status(completed, failure, reasons)
-    dropped = {"recorder": dropped_frames(record_bus), "plant": dropped_frames(buses[0])}
-    if node is not None and len(buses) > 2:
-        dropped["controller"] = dropped_frames(buses[2])
+    dropped = {**recorder.dropped_frames(), "plant": dropped_frames(buses[0])}
+    if node is not None and ctrl_inner is not None:
+        dropped["controller"] = dropped_frames(ctrl_inner)
     plausibility = {"limits": limits.as_dict(), "rejected": gateway.plausibility.as_dict()}  # type: ignore[union-attr]
     faults = {"specs": [f.text() for f in bench.faults],
               "injected": {side: dict(w.counts) for side, w in wrappers.items()}}  # fmt: skip

@@ -7,7 +7,7 @@ plant gateway's per-sample events (can_bridge/gateway.py) and the signal log:
 
 - reaction: samples (and ms of simulated time) from the onset to the plant's first anomaly
   event -- a rejected frame, an implausible or a missed command -- and to its safe stop;
-- missed commands over the run; frames the recorder dropped;
+- missed commands over the run; frames the recorder dropped (bench frames / other frames);
 - the lateral error (true pose): its maximum from the onset to the safe stop (or the end) and
   its value there -- after a safe stop the car stands while the reference drives on, so
   later errors measure the reference, not the fault; the run's status.
@@ -50,7 +50,8 @@ FAULTS: tuple[tuple[str, str], ...] = (
     (f"stuck@{ONSET}+{WINDOW}", "valid E2E, frozen set-points: not detectable on the bus; "
      "the error grows while stuck"),
     (f"babble@{ONSET}+{WINDOW}:n=2000", "foreign id 0x000 flood: receive filters keep it from "
-     "both nodes; the recorder's bounded queue overflows and says so"),
+     "both nodes and from the recorder's bench-frame queue (every bench frame logged); its "
+     "all-frames queue overflows and says so"),
     (f"forge@{ONSET}+{WINDOW}:steering=0.3", "forged in-range command with valid CRC/counter: "
      "applied (needs SecOC, item 1); the real command fails the counter check"),
     (f"forge@{ONSET}+{WINDOW}:speed=25", "forged 25 m/s: rejected by plausibility "
@@ -77,7 +78,7 @@ class FaultRow:
     missed_commands: int
     rejected: dict[str, int]  # codec rejections + implausible commands at the plant, by reason
     controller_rejected: dict[str, int]  # codec rejections at the controller
-    recorder_dropped: int | None
+    recorder_dropped: tuple[int | None, int | None]  # (bench frames, other frames)
     final_lateral_cm: float
     max_lateral_cm: float
     status: str
@@ -93,13 +94,15 @@ class FaultRow:
         cells = [f"`{self.spec}`" if self.spec else "none", self.expected,
                  samples(self.detected_after), samples(self.safe_stop_after),
                  str(self.missed_commands), counts(self.rejected),
-                 counts(self.controller_rejected), str(self.recorder_dropped or 0),
+                 counts(self.controller_rejected),
+                 " / ".join(str(n or 0) for n in self.recorder_dropped),
                  f"{self.final_lateral_cm:.2f}", f"{self.max_lateral_cm:.2f}", self.status]
         return "| " + " | ".join(cell.replace("|", "\\|") for cell in cells) + " |"
 
 
 HEADER = ("| fault | expected | detected after [samples (ms)] | safe stop after | missed "
-          "commands | rejected at the plant | rejected at the controller | recorder dropped | "
+          "commands | rejected at the plant | rejected at the controller | recorder dropped "
+          "(bench / other frames) | "
           "lateral error at the end or safe stop [cm] | max lateral error, onset to end or "
           "safe stop [cm] | status |\n"
           "|---|---|---|---|---|---|---|---|---|---|---|")
@@ -128,7 +131,8 @@ def _row(spec: str, expected: str, result: BenchResult, ts: float) -> FaultRow:
     return FaultRow(
         spec=spec, expected=expected, detected_after=detected, safe_stop_after=stop,
         missed_commands=result.gateway.missed_commands, rejected=rejected,
-        controller_rejected=controller, recorder_dropped=result.dropped.get("recorder"),
+        controller_rejected=controller,
+        recorder_dropped=(result.dropped.get("recorder"), result.dropped.get("recorder_foreign")),
         final_lateral_cm=float(lateral[end - 1]), max_lateral_cm=float(lateral[onset:end].max()),
         status=result.status, ts=ts,
     )  # fmt: skip

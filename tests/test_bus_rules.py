@@ -303,7 +303,7 @@ def test_clean_run_is_completed_with_zero_drops(tmp_path: Path) -> None:
     result = run_bench(load_scenario("paper"), "lyapunov",
                        BenchOptions(log_path=tmp_path / "bus.log"), steps=20)  # fmt: skip
     assert result.status == "completed" and result.run.completed and result.end_reasons == []
-    assert result.dropped == {"recorder": 0, "plant": 0, "controller": 0}
+    assert result.dropped == {"recorder": 0, "recorder_foreign": 0, "plant": 0, "controller": 0}
 
 
 def _canloop(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -321,10 +321,20 @@ def test_cli_exit_code_and_reasons_of_a_faulted_run(tmp_path: Path) -> None:
     bench = json.loads((out / "bench.json").read_text())
     assert run["completed"] is False and run["status"] == bench["status"] == "faulted"
     assert run["end_reasons"] == bench["end_reasons"]
-    # the babbling idiot overflowed the recorder's bounded queue: counted in both files
-    assert bench["dropped_frames"]["recorder"] == run["dropped_frames"]["recorder"] > 0
-    logged = sum(1 for _ in can.LogReader(out / "bus.log"))
-    assert logged == bench["frames_logged"]
+    # the babbling idiot overflowed the recorder's all-frames queue: counted in both files;
+    # its bench-frame queue (filtered to the DBC) lost nothing: every bench frame is logged
+    dropped = bench["dropped_frames"]
+    assert dropped == run["dropped_frames"]
+    assert dropped["recorder_foreign"] > 0 and dropped["recorder"] == 0
+    logged = [m.arbitration_id for m in can.LogReader(out / "bus.log")]
+    assert len(logged) == bench["frames_logged"]
+    plant_ids = {BENCH_ID, POSE_ID, *(CODEC.message(n).frame_id for n in (
+        "VehicleMotion", "VehicleSteering", "ReferencePosition", "ReferenceMotion",
+        "ReferenceDerivatives"))}  # fmt: skip
+    # 30 samples x 7 plant frames + the final heartbeat; answers for the 10 samples before the kill
+    assert sum(i in plant_ids for i in logged) == 30 * 7 + 1
+    assert sum(i in ANSWER_IDS for i in logged) == 10 * 3
+    assert sum(i == 0 for i in logged) + dropped["recorder_foreign"] >= 3 * 2000
     assert "DROPPED FRAMES" in proc.stdout
 
 

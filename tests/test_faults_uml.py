@@ -125,19 +125,22 @@ def test_a_cangen_flood_neither_freezes_the_loop_nor_loses_frames_silently(
     assert not any("stalled" in reason for reason in summary["end_reasons"])
     assert summary["plant_rejections"]["unknown_id"] == 0  # kernel filter: never in Python
     assert summary["samples"] == checks.FLOOD_STEPS
-    # every bench frame is in the log, or counted as dropped (never silently lost)
-    bench_ids = {m.frame_id for m in load_database().messages}
+    # every bench frame is in the log: the recorder's bench-frame socket is kernel-filtered to
+    # the DBC's ids, so the flood cannot overflow it; the all-frames socket overflows, counted
+    database = load_database()
+    answers = {m.frame_id for m in database.messages if m.senders == ["Controller"]}
+    plant = {m.frame_id for m in database.messages} - answers
     logged = [m.arbitration_id for m in can.LogReader(folder / "bus.log")]
     assert len(logged) == summary["frames_logged"]
-    bench_logged = sum(1 for i in logged if i in bench_ids)
+    dropped = summary["dropped_frames"]
+    assert dropped["recorder"] == 0
+    assert isinstance(dropped["recorder_foreign"], int) and dropped["recorder_foreign"] > 0
+    assert sum(i in plant for i in logged) == checks.FLOOD_STEPS * 7 + 1  # + final heartbeat
+    answered = checks.FLOOD_STEPS - summary["missed_commands"]  # late answers are logged too
+    assert sum(i in answers for i in logged) >= 3 * answered
     flood_logged = sum(1 for i in logged if i == checks.FLOOD_ID)
-    dropped = summary["dropped_frames"]["recorder"]
-    assert isinstance(dropped, int)
-    assert bench_logged + dropped >= checks.FLOOD_STEPS * FRAMES_PER_SAMPLE + 1
-    assert flood_logged > 0  # the flood happened, and the recorder (unfiltered) saw it
-    # (the recorder's own socket overflows during the flood, so bench frames of those samples
-    # may be among the dropped ones: counted above, and the loop's timing shows it kept going)
-    print(f"\nflood: {flood_logged} flood frames logged, {dropped} dropped, "
+    assert flood_logged > 0  # the flood happened, and the recorder saw it
+    print(f"\nflood: {flood_logged} flood frames logged, {dropped['recorder_foreign']} dropped, "
           f"max lateness {timing['max_stall_ms']:.0f} ms, jitter p99 {timing['jitter_p99_ms']:.1f} "
           f"ms, missed {summary['missed_commands']}, status {summary['status']}")
 
