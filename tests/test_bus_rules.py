@@ -13,6 +13,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+from data_support import missing_data
 
 from can_bridge.bus import (
     VIRTUAL_RX_QUEUE,
@@ -491,8 +492,9 @@ def test_no_bundled_scenario_trips_its_own_plausibility_limits(name: str) -> Non
     scenario = load_scenario(name)
     try:
         speed_max = float(np.max(np.abs(scenario.build_reference().speed)))
-    except CanloopError as error:
-        pytest.skip(str(error))
+    except CanloopError:  # authors_city without the shared data file
+        missing_data(f"{name}: its reference file")
+        return
     steering_max = scenario.plant.get("steering_max", BY_NAME["steering_max"].start)
     limits = ResolvedLimits.resolve(scenario.plausibility, speed_max=speed_max,
                                     steering_max=float(steering_max))  # fmt: skip
