@@ -51,8 +51,20 @@ class SharedFrameVirtualBus(VirtualBus):
         # does not accept never takes a place in its (bounded) queue
         self.queue.accepts = self._accepts  # type: ignore[attr-defined]
 
+    def _apply_filters(self, filters: Any) -> None:
+        """Also keep exact-id filters (standard ids, full mask: the bench's) as a set, so the
+        check per delivered frame is one set look-up instead of python-can's filter loop."""
+        exact = filters and all(f.get("can_mask") == 0x7FF and f.get("extended") is False
+                                for f in filters)  # fmt: skip
+        self._exact_ids = frozenset(f["can_id"] for f in filters) if exact else None
+
     def _accepts(self, msg: can.Message) -> bool:
-        return self._filters is None or self._matches_filters(msg)
+        if self._filters is None:
+            return True
+        ids = getattr(self, "_exact_ids", None)
+        if ids is not None:
+            return not msg.is_extended_id and msg.arbitration_id in ids
+        return self._matches_filters(msg)
 
     def recv(self, timeout: float | None = None) -> can.Message | None:
         """``BusABC.recv``, with a direct path for the lockstep drains' non-blocking polls
@@ -64,7 +76,7 @@ class SharedFrameVirtualBus(VirtualBus):
                     msg = self.queue.get_nowait()
                 except queue.Empty:
                     return None
-                if self._filters is None or self._matches_filters(msg):
+                if self._accepts(msg):
                     return msg
         return super().recv(timeout)
 

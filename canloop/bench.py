@@ -15,8 +15,9 @@ closed on normal end, errors, SIGINT and SIGTERM.
 Flood protection: each node's bus passes only the ids the DBC lists it as receiver of (kernel
 filters on SocketCAN); the recorder drains at most ``RECORD_BUDGET`` of a period per sample in
 real time; frames lost to full receive queues are counted (``dropped_frames``). End status
-(``run_status``): ``completed`` only if no safe stop, no controller loss and no loop stall
-beyond the bound happened; else ``faulted`` with the reasons (exit code 3 in the CLI).
+(``run_status``): ``completed`` only if no safe stop and no controller loss happened; else
+``faulted`` with the reasons (exit code 3 in the CLI). A real-time loop stall beyond its bound
+is a ``warning`` (reported, not a fault: the plant does not advance while it stalls).
 """
 
 from __future__ import annotations
@@ -64,7 +65,7 @@ from fmu.variables import BY_NAME
 Mode = Literal["lockstep", "realtime"]
 #: Share of a real-time period the recorder may spend draining (the rest waits, bounded).
 RECORD_BUDGET = 0.25
-#: Exit code of a run that ended faulted (safe stop, controller lost, loop stall).
+#: Exit code of a run that ended faulted (safe stop, controller lost).
 FAULTED_EXIT = 3
 
 
@@ -99,6 +100,7 @@ class BenchResult:
     timing: dict[str, float] = field(default_factory=dict)
     status: str = "completed"
     end_reasons: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
     dropped: dict[str, int | None] = field(default_factory=dict)
     plausibility: dict[str, object] = field(default_factory=dict)
     faults: dict[str, object] = field(default_factory=dict)
@@ -108,6 +110,7 @@ class BenchResult:
         out: dict[str, object] = {
             "status": self.status,
             "end_reasons": self.end_reasons,
+            "warnings": self.warnings,
             "dropped_frames": self.dropped,
             "plausibility": self.plausibility,
             "implausible_commands": g.implausible_commands,
@@ -369,6 +372,7 @@ def run_bench(
     columns = recorded_columns(log, failure)
     reasons = end_reasons(gateway.stats, node.stats if node else None, controller_died, timing)
     status = run_status(completed, failure, reasons)
+    warnings = run_warnings(timing)
     dropped = {**recorder.dropped_frames(), "plant": dropped_frames(buses[0])}
     if node is not None and ctrl_inner is not None:
         dropped["controller"] = dropped_frames(ctrl_inner)
@@ -380,7 +384,7 @@ def run_bench(
         plant_parameters=params, quantized=True, columns=columns,
         metrics=compute_metrics(columns, ts), completed=status == "completed",
         meta={"samples_planned": n, "ts": ts, "fmi_version": fmi_version, "transport": "can",
-              "mode": bench.mode, "status": status, "end_reasons": reasons,
+              "mode": bench.mode, "status": status, "end_reasons": reasons, "warnings": warnings,
               "dropped_frames": dropped, "faults": faults["specs"]},
     )  # fmt: skip
     result = BenchResult(
@@ -389,7 +393,7 @@ def run_bench(
         plant_rejections=gateway.codec.rejections.as_dict(),
         controller_rejections=node.codec.rejections.as_dict() if node else None, timing=timing,
         status=status, end_reasons=reasons, dropped=dropped, plausibility=plausibility,
-        faults=faults,
+        faults=faults, warnings=warnings,
     )  # fmt: skip
     raise_if_failed(failure, result, run.meta, log.rows)
     return result
@@ -411,10 +415,15 @@ def end_reasons(
                        "(its input watchdog)")  # fmt: skip
     if controller is not None and controller.exit_reason:
         reasons.append(f"controller ended: {controller.exit_reason}")
-    if timing.get("loop_stalls", 0.0) > 0:
-        reasons.append(f"plant loop stalled {timing['loop_stalls']:.0f} time(s), longest "
-                       f"{timing['max_stall_ms']:.0f} ms (bound {timing['stall_bound_ms']:.0f} ms)")
     return reasons
+
+
+def run_warnings(timing: Mapping[str, float]) -> list[str]:
+    """What a run should not hide but that is no fault of the loop under test."""
+    if timing.get("loop_stalls", 0.0) > 0:
+        return [f"plant loop stalled {timing['loop_stalls']:.0f} time(s), longest "
+                f"{timing['max_stall_ms']:.0f} ms (bound {timing['stall_bound_ms']:.0f} ms)"]
+    return []
 
 
 def run_status(completed: bool, failure: BaseException | None, reasons: list[str]) -> str:

@@ -477,8 +477,9 @@ def test_a_loop_stall_is_reported_and_not_caught_up_in_a_burst(tmp_path: Path) -
     timing = result.timing
     assert timing["loop_stalls"] >= 1 and timing["max_stall_ms"] >= 500.0
     assert timing["stall_bound_ms"] == pytest.approx(60.0)
-    assert result.status == "faulted"
-    assert any("plant loop stalled" in r for r in result.end_reasons)
+    assert result.warnings == [f"plant loop stalled {timing['loop_stalls']:.0f} time(s), longest "
+                               f"{timing['max_stall_ms']:.0f} ms (bound 60 ms)"]
+    assert not any("stalled" in r for r in result.end_reasons)
     # re-anchored, not caught up: heartbeats 10..29 (after the freeze) span >= 19 periods
     # (a burst would send them back to back)
     beats = [m.timestamp for m in can.LogReader(log) if m.arbitration_id == BENCH_ID][:30]

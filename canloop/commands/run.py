@@ -88,6 +88,8 @@ def run_bench_command(args: argparse.Namespace) -> int:
     print(metrics_text({args.law: result.run.metrics}), end="")
     _print_summary(result.summary())
     print(f"run folder: {folder}")
+    for warning in result.warnings:
+        print(f"canloop: warning: {warning}", file=sys.stderr)
     if result.status == "faulted":
         print(f"canloop: run faulted: {'; '.join(result.end_reasons)}", file=sys.stderr)
         return FAULTED_EXIT
