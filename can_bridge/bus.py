@@ -270,3 +270,38 @@ def open_node_bus(
     if resolved_interface == "virtual":
         extra["rx_queue_size"] = VIRTUAL_RX_QUEUE
     return open_bus(resolved_interface, resolved_channel, bitrate, **extra)
+
+
+#: linux/can.h and linux/can/raw.h: inverted filter flag, SOL_CAN_RAW, CAN_RAW_JOIN_FILTERS.
+CAN_INV_FILTER = 0x20000000
+SOL_CAN_RAW = 101
+CAN_RAW_JOIN_FILTERS = 6
+
+
+def open_foreign_bus(interface: str | None = None, channel: str | None = None) -> can.BusABC:
+    """A bus receiving every frame that is *not* a DBC message (standard id of the DBC): the
+    recorder's second socket. SocketCAN: one inverted filter per DBC id, joined (AND); the
+    virtual bus: the same rule on delivery."""
+    from dbc import load_database
+
+    ids = frozenset(m.frame_id for m in load_database().messages)
+    resolved_interface, resolved_channel = resolve_bus_config(interface, channel)
+    if resolved_interface == "socketcan":
+        import can.interfaces.socketcan.constants as constants
+
+        filters = [{"can_id": i | CAN_INV_FILTER, "can_mask": 0x7FF | constants.CAN_EFF_FLAG}
+                   for i in sorted(ids)]  # fmt: skip
+        try:
+            bus = _counting_socketcan_class()(channel=resolved_channel, can_filters=filters)
+            bus.socket.setsockopt(SOL_CAN_RAW, CAN_RAW_JOIN_FILTERS, 1)  # type: ignore[attr-defined]
+        except (can.CanError, OSError, ValueError) as error:
+            raise CanloopError(
+                f"cannot open socketcan channel {resolved_channel!r}: {error}"
+            ) from None
+        return bus
+    extra: dict[str, Any] = {"rx_queue_size": VIRTUAL_RX_QUEUE} if (
+        resolved_interface == "virtual") else {}  # fmt: skip
+    bus = open_bus(resolved_interface, resolved_channel, **extra)
+    if isinstance(bus, SharedFrameVirtualBus):
+        bus.queue.accepts = lambda m: m.is_extended_id or m.arbitration_id not in ids  # type: ignore[attr-defined]
+    return bus

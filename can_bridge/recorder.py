@@ -85,9 +85,10 @@ class SplitRecorder(BusRecorder):
     """A recorder whose bench frames cannot be lost to a flood of other frames.
 
     ``bench_bus`` is filtered to the DBC's ids (kernel filter on SocketCAN): a babbling node on
-    a foreign id never fills its queue, so every bench frame reaches the log. ``bus`` is
-    unfiltered and contributes every *other* frame (its copies of bench frames are skipped);
-    under a flood it overflows first, counted as ``recorder_foreign``. Each drain writes its
+    a foreign id never fills its queue, so every bench frame reaches the log. ``bus``
+    contributes every *other* frame (``can_bridge.bus.open_foreign_bus`` filters the DBC's ids
+    out; copies of bench frames on an unfiltered bus are skipped here); under a flood it
+    overflows, counted as ``recorder_foreign``. Each drain writes its
     batch in kernel-timestamp order (stable: in lockstep the bench frames keep their order);
     under a flood, foreign frames read late may follow bench frames that are younger.
     """

@@ -36,7 +36,7 @@ from typing import Literal
 import can
 import numpy as np
 
-from can_bridge.bus import dropped_frames, open_node_bus, resolve_bus_config
+from can_bridge.bus import dropped_frames, open_foreign_bus, open_node_bus, resolve_bus_config
 from can_bridge.codec import Codec, RunState
 from can_bridge.controller_node import ControllerNode, ControllerNodeStats
 from can_bridge.faults import FaultSpec, FaultyBus
@@ -286,7 +286,7 @@ def run_bench(
     try:
         plant_bus = open_node_bus(interface, channel, receives="PlantGateway")
         buses.append(plant_bus)
-        record_bus = open_node_bus(interface, channel)
+        record_bus = open_foreign_bus(interface, channel)
         buses.append(record_bus)
         record_bench_bus = open_node_bus(interface, channel, receives="*")
         buses.append(record_bench_bus)

@@ -51,7 +51,7 @@ FAULTS: tuple[tuple[str, str], ...] = (
      "the error grows while stuck"),
     (f"babble@{ONSET}+{WINDOW}:n=2000", "foreign id 0x000 flood: receive filters keep it from "
      "both nodes and from the recorder's bench-frame queue (every bench frame logged); its "
-     "all-frames queue overflows and says so"),
+     "foreign-frame queue overflows and says so"),
     (f"forge@{ONSET}+{WINDOW}:steering=0.3", "forged in-range command with valid CRC/counter: "
      "applied (needs SecOC, item 1); the real command fails the counter check"),
     (f"forge@{ONSET}+{WINDOW}:speed=25", "forged 25 m/s: rejected by plausibility "

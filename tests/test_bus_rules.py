@@ -19,6 +19,7 @@ from can_bridge.bus import (
     VIRTUAL_RX_QUEUE,
     dropped_frames,
     open_bus,
+    open_foreign_bus,
     open_node_bus,
     receive_filters,
 )
@@ -322,7 +323,7 @@ def test_cli_exit_code_and_reasons_of_a_faulted_run(tmp_path: Path) -> None:
     bench = json.loads((out / "bench.json").read_text())
     assert run["completed"] is False and run["status"] == bench["status"] == "faulted"
     assert run["end_reasons"] == bench["end_reasons"]
-    # the babbling idiot overflowed the recorder's all-frames queue: counted in both files;
+    # the babbling idiot overflowed the recorder's foreign-frame queue: counted in both files;
     # its bench-frame queue (filtered to the DBC) lost nothing: every bench frame is logged
     dropped = bench["dropped_frames"]
     assert dropped == run["dropped_frames"]
@@ -335,7 +336,7 @@ def test_cli_exit_code_and_reasons_of_a_faulted_run(tmp_path: Path) -> None:
     # 30 samples x 7 plant frames + the final heartbeat; answers for the 10 samples before the kill
     assert sum(i in plant_ids for i in logged) == 30 * 7 + 1
     assert sum(i in ANSWER_IDS for i in logged) == 10 * 3
-    assert sum(i == 0 for i in logged) + dropped["recorder_foreign"] >= 3 * 2000
+    assert sum(i == 0 for i in logged) + dropped["recorder_foreign"] == 3 * 2000  # exact
     assert "DROPPED FRAMES" in proc.stdout
 
 
@@ -507,3 +508,21 @@ def test_no_bundled_scenario_trips_its_own_plausibility_limits(name: str) -> Non
             applied, reasons = check.check(command(float(steering), float(speed)), last)
             assert reasons == [], (law, steering, speed, last)
             last = applied  # type: ignore[assignment]
+
+
+def test_foreign_bus_gets_exactly_the_frames_that_are_no_dbc_message() -> None:
+    channel = "rules-foreign"
+    sender = open_bus("virtual", channel)
+    foreign = open_foreign_bus("virtual", channel)
+    try:
+        frames = [CODEC.encode_command(Command(0.0, 1.0), ControlMode.TRACKING, 0),
+                  can.Message(arbitration_id=0x001, is_extended_id=False, data=bytes(8)),
+                  can.Message(arbitration_id=COMMAND_ID, is_extended_id=True, data=bytes(8))]
+        for frame in frames:
+            sender.send(frame)
+        received = drain_all(foreign)
+        assert [(m.arbitration_id, m.is_extended_id) for m in received] == [
+            (0x001, False), (COMMAND_ID, True)]  # fmt: skip
+    finally:
+        sender.shutdown()
+        foreign.shutdown()

@@ -82,6 +82,17 @@ def heartbeat_times(log: Path) -> dict[int, float]:
     return times
 
 
+def test_kernel_filters_of_the_bench_sockets(guest: dict[str, dict]) -> None:
+    check = section(guest, "filters")
+    seen = {name: [tuple(item) for item in frames] for name, frames in check["seen"].items()}
+    assert seen["plant"] == [(0x100, False), (0x300, False)]
+    assert seen["controller"] == [(0x110, False)]
+    assert seen["bench"] == [(0x100, False), (0x110, False), (0x300, False)]
+    # inverted filters, joined: everything but the DBC's standard ids
+    assert seen["foreign"] == [(0x001, False), (0x12345678, True), (0x7FF, False)]
+    assert check["dropped"] == {"plant": 0, "controller": 0, "bench": 0, "foreign": 0}
+
+
 def test_forged_commands_are_never_applied(guest: dict[str, dict]) -> None:
     check = section(guest, "forged")
     folder = Path(check["folder"])
@@ -128,7 +139,7 @@ def test_a_cangen_flood_neither_freezes_the_loop_nor_loses_frames_silently(
     assert summary["plant_rejections"]["unknown_id"] == 0  # kernel filter: never in Python
     assert summary["samples"] == checks.FLOOD_STEPS
     # every bench frame is in the log: the recorder's bench-frame socket is kernel-filtered to
-    # the DBC's ids, so the flood cannot overflow it; the all-frames socket overflows, counted
+    # the DBC's ids, so the flood cannot overflow it; the foreign-frame socket overflows, counted
     database = load_database()
     answers = {m.frame_id for m in database.messages if m.senders == ["Controller"]}
     plant = {m.frame_id for m in database.messages} - answers

@@ -5,6 +5,7 @@ Usage (in the guest):  python tests/uml_fault_checks.py RESULT.json WORK_DIR
 
 Checks (each records what it saw; the host-side tests assert on it):
 
+- ``filters``: ``cansend`` frames of bench and foreign ids; what each bench socket receives;
 - ``forged``: ``canloop run`` in real time over vcan0 while an attacker on the bus answers
   every heartbeat with a forged ControlCommand for the next sample (valid E2E CRC and counter,
   from the public DBC) asking for 25 m/s, sent with ``cansend``;
@@ -225,10 +226,36 @@ def check_kill_controller(work: Path) -> dict[str, object]:
     return {**completed(run, run.stdout, run.stderr), "folder": str(folder)}
 
 
+def check_filters() -> dict[str, object]:
+    """The bench's kernel filters on vcan0: frames sent with cansend, seen by each socket."""
+    from can_bridge.bus import open_foreign_bus, open_node_bus
+
+    sockets = {"plant": open_node_bus("socketcan", CHANNEL, receives="PlantGateway"),
+               "controller": open_node_bus("socketcan", CHANNEL, receives="Controller"),
+               "bench": open_node_bus("socketcan", CHANNEL, receives="*"),
+               "foreign": open_foreign_bus("socketcan", CHANNEL)}  # fmt: skip
+    sent = ["100#0011223344556677", "110#0011223344556677", "001#00", "12345678#00",
+            "300#00", "7FF#00"]  # fmt: skip
+    try:
+        for frame in sent:
+            subprocess.run(["cansend", CHANNEL, frame], check=True, timeout=30)
+        seen: dict[str, list[list[object]]] = {}
+        for name, bus in sockets.items():
+            seen[name] = []
+            while (msg := bus.recv(timeout=1.0)) is not None:
+                seen[name].append([msg.arbitration_id, msg.is_extended_id])
+        dropped = {name: getattr(bus, "dropped_frames", None) for name, bus in sockets.items()}
+    finally:
+        for bus in sockets.values():
+            bus.shutdown()
+    return {"seen": seen, "dropped": dropped}
+
+
 def main() -> int:
     result_path, work = Path(sys.argv[1]), Path(sys.argv[2])
     os.environ["PYTHONUNBUFFERED"] = "1"
     checks: dict[str, Callable[[], dict[str, object]]] = {
+        "filters": check_filters,
         "forged": lambda: check_forged(work),
         "stale": lambda: check_stale(work),
         "flood": lambda: check_flood(work),
