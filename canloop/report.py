@@ -87,7 +87,8 @@ def write_run(
         if scenario.source_text is not None:
             write_text_atomic(folder / "scenario.toml", scenario.source_text)
         write_json(folder / "metrics.json", result.metrics.as_dict())
-        title = run_title(scenario.name, result.law, result.completed, result.quantized)
+        title = run_title(scenario.name, result.law, result.completed, result.quantized,
+                          faulted=result.meta.get("status") == "faulted")  # fmt: skip
         write_text_atomic(folder / "metrics.md",
                           metrics_markdown({result.law: result.metrics}, title))
         for name, payload in (extra or {}).items():
@@ -104,8 +105,11 @@ def write_run(
     return folder
 
 
-def run_title(scenario: str, law: str, completed: bool, quantized: bool | None = None) -> str:
-    """'paper, lyapunov (CAN-quantized)' -- with '(INTERRUPTED: partial run)' when cut short."""
+def run_title(scenario: str, law: str, completed: bool, quantized: bool | None = None,
+              faulted: bool = False) -> str:  # fmt: skip
+    """'paper, lyapunov (CAN-quantized)' -- with '(INTERRUPTED: partial run)' when cut short,
+    '(FAULTED: ...)' when a fault (safe stop, lost controller) ended it."""
     kind = {True: " (CAN-quantized)", False: " (unquantized sim)", None: ""}[quantized]
-    status = "" if completed else " (INTERRUPTED: partial run)"
+    status = ("" if completed else " (FAULTED: see end_reasons in run.json)" if faulted
+              else " (INTERRUPTED: partial run)")  # fmt: skip
     return f"{scenario}, {law}{kind}{status}"

@@ -36,6 +36,9 @@ from pathlib import Path
 import can
 
 CHANNEL = "vcan0"
+#: candump's socket receive buffer [bytes] (-r, as root past rmem_max): a loaded guest that
+#: schedules candump late must not drop frames of the run it captures.
+CANDUMP_BUFFER = 16 * 1024 * 1024
 SCENARIO = "paper"
 SCENARIO_TS = 0.1  # s: the Ts of SCENARIO
 LAWS = ("lyapunov", "smc")
@@ -44,7 +47,8 @@ STEPS = 100  # samples per lockstep run (10 s of the paper's circuit)
 #: 3 periods = 30 ms, shorter than the guest's scheduling stalls (up to ~60 ms seen), so a
 #: safe stop may happen there; at 10 Hz (300 ms) it must not.
 REALTIME_RUNS = {100.0: 200, 10.0: 30}
-WATCHDOG_STEPS = 60  # the stop comes at ~33; 3 m/s -> 0 takes ~10 samples
+WATCHDOG_STEPS = 120  # the stop comes at ~33; 3 m/s -> 0 takes ~10 samples; the rest is
+# slack for the observer, which must see 30 commands and kill before the plant is done
 KILL_AFTER = 30  # commands seen on the bus before the controller is killed
 FED_SAMPLES = 5  # input samples given to the controller before its inputs go silent
 FED_SPEED = 2.0  # m/s, reference: a straight line along +x
@@ -103,7 +107,7 @@ def check_lockstep(law: str, work: Path) -> dict[str, object]:
     expected_frames = STEPS * 10 + 1  # 10 frames per sample + the FINISHED heartbeat
     baseline_receivers = raw_receivers()
     with dump_path.open("w") as dump_log:
-        dump = subprocess.Popen(["candump", "-L", "-n", str(expected_frames), CHANNEL],
+        dump = subprocess.Popen(["candump", "-r", str(CANDUMP_BUFFER), "-L", "-n", str(expected_frames), CHANNEL],
                                 stdout=dump_log, stderr=subprocess.PIPE, text=True)  # fmt: skip
         deadline = time.monotonic() + BIND_TIMEOUT
         while raw_receivers() == baseline_receivers and time.monotonic() < deadline:

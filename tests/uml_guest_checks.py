@@ -18,6 +18,9 @@ from pathlib import Path
 import can
 
 CHANNEL = "vcan0"
+#: candump's socket receive buffer [bytes] (-r, as root past rmem_max): a loaded guest that
+#: schedules candump late must not drop frames of the run it captures.
+CANDUMP_BUFFER = 16 * 1024 * 1024
 RECV_TIMEOUT = 5.0  # s per frame; generous for a loaded host, never hit on success
 READY_TIMEOUT = 10.0  # s for candump to bind its socket
 LATENCY_FRAMES = 1000
@@ -123,7 +126,7 @@ def check_candump(work: Path) -> dict[str, object]:
         baseline = raw_receivers()
         with log_path.open("w") as log:
             dump = subprocess.Popen(
-                ["candump", "-L", "-n", str(len(sent)), CHANNEL], stdout=log, stderr=subprocess.PIPE
+                ["candump", "-r", str(CANDUMP_BUFFER), "-L", "-n", str(len(sent)), CHANNEL], stdout=log, stderr=subprocess.PIPE
             )
             deadline = time.monotonic() + READY_TIMEOUT
             while raw_receivers() == baseline and time.monotonic() < deadline:

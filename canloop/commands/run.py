@@ -47,6 +47,9 @@ def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log", type=Path,
                         help="bus log: .log (candump, the default bus.log), .blf, .asc, .mf4")
     add_auth_arguments(parser, "default: on for socketcan and other real buses, off for virtual")
+    parser.add_argument("--faults", metavar="SPEC",
+                        help="inject faults, e.g. 'drop@100+20;forge@150:steering=0.3' "
+                             "(docs/reliability.md)")
     parser.add_argument("-o", "--out", type=Path, help="run folder (default runs/<stamp>-...)")
 
 
@@ -60,7 +63,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 def run_bench_command(args: argparse.Namespace) -> int:
     """Shared by ``run`` and ``plant`` (which waits for an external controller)."""
-    from canloop.bench import BenchOptions, BenchResult, run_bench
+    from canloop.bench import FAULTED_EXIT, BenchOptions, BenchResult, run_bench
     from canloop.progress import sample_bar
     from canloop.report import default_run_dir, write_run
     from canloop.scenarios import load_scenario
@@ -83,6 +86,14 @@ def run_bench_command(args: argparse.Namespace) -> int:
     if args.log is not None and args.log.suffix.lower() not in BUS_LOG_SUFFIXES:
         raise CanloopError(f"--log {args.log}: not a format `canloop replay` reads back; use "
                            + ", ".join(BUS_LOG_SUFFIXES))
+    faults: tuple = ()
+    if getattr(args, "faults", None):
+        from can_bridge.faults import parse_faults
+
+        try:
+            faults = tuple(parse_faults(args.faults))
+        except ValueError as error:
+            raise CanloopError(f"--faults: {error}") from None
     scenario = load_scenario(args.scenario)
     folder = prepare_run_folder(args.out) if args.out else default_run_dir(scenario.name,
                                                                            args.law)
@@ -96,6 +107,7 @@ def run_bench_command(args: argparse.Namespace) -> int:
             period=period, separate_process=None if args.spawn_controller else True,
             spawn_controller=args.spawn_controller, on_sample=on_sample,
             bitrate=args.bitrate, fd=args.fd, auth=args.auth, key_file=args.key_file,
+            faults=faults,
         )  # fmt: skip
         try:
             result = run_bench(scenario, args.law, bench, gains=gains, options=options,
@@ -125,9 +137,15 @@ def run_bench_command(args: argparse.Namespace) -> int:
 
     emit(args, {"command": "run", "scenario": scenario.name, "law": args.law,
                 "quantized": True, "mode": args.mode, "speedup": args.speedup or 1.0,
-                "completed": result.run.completed, "samples": result.run.metrics.samples,
+                "completed": result.run.completed, "status": result.status,
+                "end_reasons": result.end_reasons, "samples": result.run.metrics.samples,
                 "metrics": result.run.metrics.as_dict(), "bench": result.summary(),
                 "run_folder": folder}, text)  # fmt: skip
+    for warning in result.warnings:
+        print(f"canloop: warning: {warning}", file=sys.stderr)
+    if result.status == "faulted":
+        print(f"canloop: run faulted: {'; '.join(result.end_reasons)}", file=sys.stderr)
+        return FAULTED_EXIT
     if not result.run.completed:
         print("canloop: run interrupted; partial results and the bus log were written",
               file=sys.stderr)
@@ -141,6 +159,14 @@ def _print_summary(summary: dict[str, object]) -> None:
           f"logged to {summary['bus_log']}")
     print(f"samples {summary['samples']}, missed commands {summary['missed_commands']}, "
           f"rejected frames at the plant {rejected or 0}, authentication {summary['auth']}")
+    implausible = {k: v for k, v in summary["plausibility"]["rejected"].items() if v}  # type: ignore[index]
+    if implausible:
+        print(f"implausible commands at the plant: {implausible}")
+    dropped = {k: v for k, v in summary["dropped_frames"].items() if v}  # type: ignore[union-attr]
+    if dropped:
+        print(f"DROPPED FRAMES (receive queues full): {dropped}")
+    if summary["faults"]["specs"]:  # type: ignore[index]
+        print(f"faults injected: {summary['faults']}")
     if summary["plant_safe_stop_at"] is not None:
         print(f"PLANT SAFE STOP at t = {summary['plant_safe_stop_at']:.1f} s: "
               f"{summary['plant_safe_stop_reason']}")
