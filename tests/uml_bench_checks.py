@@ -107,7 +107,8 @@ def check_lockstep(law: str, work: Path) -> dict[str, object]:
     expected_frames = STEPS * 10 + 1  # 10 frames per sample + the FINISHED heartbeat
     baseline_receivers = raw_receivers()
     with dump_path.open("w") as dump_log:
-        dump = subprocess.Popen(["candump", "-r", str(CANDUMP_BUFFER), "-L", "-n", str(expected_frames), CHANNEL],
+        dump = subprocess.Popen(["candump", "-r", str(CANDUMP_BUFFER), "-L", "-n",
+                                 str(expected_frames), CHANNEL],
                                 stdout=dump_log, stderr=subprocess.PIPE, text=True)  # fmt: skip
         deadline = time.monotonic() + BIND_TIMEOUT
         while raw_receivers() == baseline_receivers and time.monotonic() < deadline:

@@ -126,7 +126,8 @@ def check_candump(work: Path) -> dict[str, object]:
         baseline = raw_receivers()
         with log_path.open("w") as log:
             dump = subprocess.Popen(
-                ["candump", "-r", str(CANDUMP_BUFFER), "-L", "-n", str(len(sent)), CHANNEL], stdout=log, stderr=subprocess.PIPE
+                ["candump", "-r", str(CANDUMP_BUFFER), "-L", "-n", str(len(sent)), CHANNEL],
+                stdout=log, stderr=subprocess.PIPE,
             )
             deadline = time.monotonic() + READY_TIMEOUT
             while raw_receivers() == baseline and time.monotonic() < deadline:
