@@ -25,4 +25,26 @@ def fmu_paths() -> dict[int, Path]:
     return {version: ensure_fmu(version) for version in (2, 3)}
 
 
+@pytest.fixture(scope="session")
+def exchange_fmus() -> dict[int, Path]:
+    """The exchange FMUs (every platform, cross-compiled with Zig; cached by source hash)."""
+    from fmu.build import ALL_PLATFORMS, ensure_fmu
+
+    return {version: ensure_fmu(version, ALL_PLATFORMS) for version in (2, 3)}
+
+
+@pytest.fixture(scope="session")
+def exchange_dirs(exchange_fmus: dict[int, Path], tmp_path_factory: pytest.TempPathFactory
+                  ) -> dict[int, Path]:  # fmt: skip
+    """The exchange FMUs unzipped, by FMI version."""
+    import zipfile
+
+    dirs = {}
+    for version, path in exchange_fmus.items():
+        dirs[version] = tmp_path_factory.mktemp(f"exchange-fmi{version}")
+        with zipfile.ZipFile(path) as archive:
+            archive.extractall(dirs[version])
+    return dirs
+
+
 # --- end of plant FMU fixtures -------------------------------------------------------------

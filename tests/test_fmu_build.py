@@ -87,12 +87,6 @@ def test_cli_info_lists_every_variable(capsys: pytest.CaptureFixture[str]) -> No
     assert "Float64" in text and "m/s2" in text
 
 
-def test_cli_export_writes_both_fmus(tmp_path: Path, fmu_paths: dict[int, Path]) -> None:
-    assert main(["fmu", "export", "-o", str(tmp_path / "out")]) == 0
-    for path in fmu_paths.values():
-        assert (tmp_path / "out" / path.name).read_bytes() == path.read_bytes()
-
-
 def test_cli_export_to_a_file_is_a_one_line_error(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import zipfile
 from pathlib import Path
 
 from canloop.errors import CanloopError
@@ -68,8 +69,9 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from fmu.build import BuildError, ensure_fmu
+    from fmu.build import BuildError, ensure_fmu, parse_platforms
 
+    platforms = parse_platforms(args.platforms)
     out_dir = Path(args.output)
     if out_dir.exists() and not out_dir.is_dir():
         raise CanloopError(f"{out_dir} exists and is not a directory")
@@ -79,13 +81,19 @@ def _export(args: argparse.Namespace) -> int:
         raise CanloopError(f"cannot create {out_dir}: {error.strerror}") from error
     for version in _versions(args.fmi_version):
         try:
-            source = ensure_fmu(version)
+            source = ensure_fmu(version, platforms)
         except BuildError as error:
             raise CanloopError(str(error).splitlines()[0]) from error
         target = out_dir / source.name
         shutil.copyfile(source, target)
-        print(f"FMI {version}.0: {target}")
+        print(f"FMI {version}.0: {target} ({', '.join(_binary_folders(target))})")
     return 0
+
+
+def _binary_folders(fmu_path: Path) -> list[str]:
+    with zipfile.ZipFile(fmu_path) as archive:
+        names = {n.split("/")[1] for n in archive.namelist() if n.startswith("binaries/")}
+    return sorted(names)
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
@@ -105,4 +113,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     export = commands.add_parser("export", help="write the FMU(s) for other FMI tools")
     export.add_argument("-o", "--output", required=True, help="output directory")
     export.add_argument("--fmi-version", choices=_VERSION_CHOICES, default="all")
+    export.add_argument(
+        "--platforms", default="all", metavar="all|LIST",
+        help="binary platforms, comma-separated (default all: x86_64-linux, aarch64-linux, "
+        "x86_64-windows, x86_64-darwin, aarch64-darwin), cross-compiled with Zig",
+    )  # fmt: skip
     export.set_defaults(func=_export)

@@ -4,7 +4,18 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* Plain fmi3 names (no prefix), whatever the build system defines. */
+#define FMI3_OVERRIDE_FUNCTION_PREFIX
+/* fmi3FunctionTypes.h declares one callback type without a prototype, which clang's
+ * -Wpedantic rejects; the header is the standard's and stays as published. */
+#if defined(__clang__)
+#pragma clang diagnostic push
+#pragma clang diagnostic ignored "-Wstrict-prototypes"
+#endif
 #include "fmi3Functions.h"
+#if defined(__clang__)
+#pragma clang diagnostic pop
+#endif
 #include "instance.h"
 
 #define INSTANCE ((Instance *)instance)

@@ -10,6 +10,14 @@
 
 #include "model.h"
 
+/* Everything declared here is internal to the shared library: only the FMI API (declared
+ * with FMI2_Export / FMI3_Export in the FMI headers) is exported, with or without
+ * -fvisibility=hidden on the compiler's command line. Windows DLLs export dllexport only. */
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#pragma GCC visibility push(hidden)
+#define INSTANCE_VISIBILITY_PUSHED
+#endif
+
 /* Same numbering as fmi2Status and fmi3Status. */
 typedef enum { STATUS_OK = 0, STATUS_WARNING = 1, STATUS_DISCARD = 2, STATUS_ERROR = 3, STATUS_FATAL = 4 } Status;
 
@@ -77,5 +85,9 @@ Status instance_serialize(Instance *instance, const void *state, char *buffer, s
 Status instance_deserialize(Instance *instance, const char *buffer, size_t size, void **state);
 
 Status instance_not_supported(const Instance *instance, const char *function);
+
+#if defined(INSTANCE_VISIBILITY_PUSHED)
+#pragma GCC visibility pop
+#endif
 
 #endif /* INSTANCE_H */

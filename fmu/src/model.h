@@ -9,6 +9,14 @@
 
 #include "config.h"
 
+/* Everything declared here is internal to the shared library: only the FMI API (declared
+ * with FMI2_Export / FMI3_Export in the FMI headers) is exported, with or without
+ * -fvisibility=hidden on the compiler's command line. Windows DLLs export dllexport only. */
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#pragma GCC visibility push(hidden)
+#define MODEL_VISIBILITY_PUSHED
+#endif
+
 /* All FMI variables by name, generated from fmu/variables.py (see variables.h). */
 typedef struct {
 #define X(name, start) double name;
@@ -84,5 +92,9 @@ bool model_get_integer(const ModelData *m, unsigned int vr, int32_t *value);
 bool model_set_integer(ModelData *m, unsigned int vr, int32_t value);
 bool model_get_boolean(const ModelData *m, unsigned int vr, bool *value);
 bool model_set_boolean(ModelData *m, unsigned int vr, bool value);
+
+#if defined(MODEL_VISIBILITY_PUSHED)
+#pragma GCC visibility pop
+#endif
 
 #endif /* MODEL_H */
