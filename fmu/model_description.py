@@ -218,15 +218,29 @@ def model_description_fmi3() -> str:
     return "\n".join(lines)
 
 
+#: Options of the FMU's own build description (GCC/Clang syntax): no FMA contraction (the
+#: same results on every CPU) and hidden visibility (the sources also declare their internal
+#: functions hidden, so a build without these options exports only the FMI API as well).
+BUILD_COMPILER_OPTIONS = "-ffp-contract=off -fvisibility=hidden"
+BUILD_DESCRIPTION = (
+    "Any C99 compiler; the sources include only each other, the C standard library and the "
+    "FMI headers shipped beside them. POSIX platforms link the math library libm."
+)
+
+
 def build_description_fmi3() -> str:
-    """The FMI 3.0 sources/buildDescription.xml."""
+    """The FMI 3.0 sources/buildDescription.xml: everything a tool needs to compile."""
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         '<fmiBuildDescription fmiVersion="3.0">',
-        f'  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}">',
-        '    <SourceFileSet language="C99">',
+        f'  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER}" '
+        f"description={quoteattr(BUILD_DESCRIPTION)}>",
+        f'    <SourceFileSet language="C99" compilerOptions="{BUILD_COMPILER_OPTIONS}">',
         *[f'      <SourceFile name="{name}"/>' for name in (*COMMON_SOURCES, VERSION_SOURCES[3])],
+        '      <IncludeDirectory name="."/>',
         "    </SourceFileSet>",
+        '    <Library name="m" external="true" description="The C math library (libm; part of '
+        'the C runtime on Windows and macOS)"/>',
         "  </BuildConfiguration>",
         "</fmiBuildDescription>",
         "",

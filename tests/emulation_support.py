@@ -9,13 +9,17 @@ CANLOOP_REQUIRE_EMULATION=1 (CI sets it), so a CI run can never pass with those 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import struct
 import subprocess
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+import fmpy
 import pytest
+from elftools.elf.elffile import ELFFile
 
 from fmu.build import FMI_HEADER_DIR, WARNING_FLAGS, zig_executable
 from fmu.variables import BY_NAME, OUTPUTS, value_reference
@@ -129,3 +133,40 @@ def parse_host_output(text: str, steps: int) -> list[list[float]]:
         rows.append([struct.unpack("<d", struct.pack("<Q", int(f, 16)))[0] for f in fields[1:]])
     assert len(rows) == steps
     return rows
+
+
+def fmi_api(fmi_version: int) -> set[str]:
+    """Every function name the standard's header declares."""
+    header = (FMI_HEADER_DIR / f"fmi{fmi_version}Functions.h").read_text()
+    v = fmi_version
+    return set(re.findall(rf"FMI{v}_Export\s+fmi{v}\w+TYPE\s+(fmi{v}\w+);", header))
+
+
+def elf_exports(path: Path) -> set[str]:
+    with path.open("rb") as stream:
+        symbols = ELFFile(stream).get_section_by_name(".dynsym").iter_symbols()
+        return {
+            s.name for s in symbols
+            if s.name and s["st_shndx"] != "SHN_UNDEF"
+            and s["st_info"]["bind"] in ("STB_GLOBAL", "STB_WEAK")
+        }  # fmt: skip
+
+
+def token_of(fmu_path: Path) -> str:
+    description = fmpy.read_model_description(str(fmu_path))
+    return description.guid if description.fmiVersion == "2.0" else (
+        description.instantiationToken)  # fmt: skip
+
+
+def run_host(command: list[str], steps: int, env: dict[str, str] | None = None
+             ) -> list[list[float]]:  # fmt: skip
+    """Run the host; output goes to files, not pipes: processes that Wine starts in the
+    background inherit the descriptors, and a pipe would then never reach end-of-file."""
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        completed = subprocess.run(command, stdout=out, stderr=err, timeout=300, env=env,
+                                   check=False)  # fmt: skip
+        out.seek(0)
+        err.seek(0)
+        stdout, stderr = out.read().decode(), err.read().decode()
+    assert completed.returncode == 0, stderr[-2000:]
+    return parse_host_output(stdout, steps)

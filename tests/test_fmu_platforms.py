@@ -13,10 +13,7 @@ bit-identical.
 
 from __future__ import annotations
 
-import re
-import subprocess
 import sys
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -27,11 +24,14 @@ from emulation_support import (
     AARCH64_SYSROOT,
     Wine,
     build_host,
+    elf_exports,
+    fmi_api,
     host_arguments,
     host_inputs,
-    parse_host_output,
     qemu_missing,
     require_emulator,
+    run_host,
+    token_of,
     wine_missing,
 )
 
@@ -49,25 +49,8 @@ FMI2_FOLDERS = ("darwin64", "linux64", "win64")
 MACHO_LINKER_SYMBOLS = {"_mh_dylib_header", "__dso_handle"}
 
 
-def fmi_api(fmi_version: int) -> set[str]:
-    """Every function name the standard's header declares."""
-    header = (build.FMI_HEADER_DIR / f"fmi{fmi_version}Functions.h").read_text()
-    v = fmi_version
-    return set(re.findall(rf"FMI{v}_Export\s+fmi{v}\w+TYPE\s+(fmi{v}\w+);", header))
-
-
 def binary_path(unzip_dir: Path, folder: str) -> Path:
     return next((unzip_dir / "binaries" / folder).glob("VehiclePlant.*"))
-
-
-def elf_exports(path: Path) -> set[str]:
-    with path.open("rb") as stream:
-        symbols = ELFFile(stream).get_section_by_name(".dynsym").iter_symbols()
-        return {
-            s.name for s in symbols
-            if s.name and s["st_shndx"] != "SHN_UNDEF"
-            and s["st_info"]["bind"] in ("STB_GLOBAL", "STB_WEAK")
-        }  # fmt: skip
 
 
 def elf_needed_versions(path: Path) -> tuple[set[str], set[str]]:
@@ -218,32 +201,13 @@ def wine(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Wine]:
     wine.stop()
 
 
-def _token(fmu_path: Path) -> str:
-    description = fmpy.read_model_description(str(fmu_path))
-    return description.guid if description.fmiVersion == "2.0" else (
-        description.instantiationToken)  # fmt: skip
-
-
-def _run(command: list[str], env: dict[str, str] | None = None) -> list[list[float]]:
-    """Run the host; output goes to files, not pipes: processes that Wine starts in the
-    background inherit the descriptors, and a pipe would then never reach end-of-file."""
-    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
-        completed = subprocess.run(command, stdout=out, stderr=err, timeout=300, env=env,
-                                   check=False)  # fmt: skip
-        out.seek(0)
-        err.seek(0)
-        stdout, stderr = out.read().decode(), err.read().decode()
-    assert completed.returncode == 0, stderr[-2000:]
-    return parse_host_output(stdout, STEPS)
-
-
 def _native_run(hosts: dict[str, Path], exchange: dict[int, Path], unzip: dict[int, Path],
                 fmi_version: int) -> list[list[float]]:  # fmt: skip
     folder = "linux64" if fmi_version == 2 else "x86_64-linux"
     library = str(binary_path(unzip[fmi_version], folder))
-    arguments = host_arguments(fmi_version, library, _token(exchange[fmi_version]), STEPS,
+    arguments = host_arguments(fmi_version, library, token_of(exchange[fmi_version]), STEPS,
                                STEP_SIZE, PARAMETERS)  # fmt: skip
-    return _run([str(hosts["x86_64-linux"]), *arguments])
+    return run_host([str(hosts["x86_64-linux"]), *arguments], STEPS)
 
 
 def assert_close(rows: list[list[float]], reference: list[list[float]]) -> None:
@@ -283,9 +247,9 @@ def test_windows_binary_under_wine_matches_linux(
 ) -> None:  # fmt: skip
     folder = "win64" if fmi_version == 2 else "x86_64-windows"
     library = Wine.path(binary_path(exchange_dirs[fmi_version], folder))
-    arguments = host_arguments(fmi_version, library, _token(exchange_fmus[fmi_version]), STEPS,
+    arguments = host_arguments(fmi_version, library, token_of(exchange_fmus[fmi_version]), STEPS,
                                STEP_SIZE, PARAMETERS)  # fmt: skip
-    rows = _run(["wine", str(hosts["x86_64-windows"]), *arguments], env=wine.env)
+    rows = run_host(["wine", str(hosts["x86_64-windows"]), *arguments], STEPS, env=wine.env)
     assert_close(rows, _native_run(hosts, exchange_fmus, exchange_dirs, fmi_version))
 
 
@@ -296,8 +260,8 @@ def test_aarch64_binary_under_qemu_matches_linux(
 ) -> None:  # fmt: skip
     require_emulator(qemu_missing())
     library = str(binary_path(exchange_dirs[fmi_version], "aarch64-linux"))
-    arguments = host_arguments(fmi_version, library, _token(exchange_fmus[fmi_version]), STEPS,
+    arguments = host_arguments(fmi_version, library, token_of(exchange_fmus[fmi_version]), STEPS,
                                STEP_SIZE, PARAMETERS)  # fmt: skip
-    rows = _run(["qemu-aarch64", "-L", str(AARCH64_SYSROOT), str(hosts["aarch64-linux"]),
-                 *arguments])  # fmt: skip
+    command = ["qemu-aarch64", "-L", str(AARCH64_SYSROOT), str(hosts["aarch64-linux"])]
+    rows = run_host([*command, *arguments], STEPS)
     assert_close(rows, _native_run(hosts, exchange_fmus, exchange_dirs, fmi_version))
