@@ -407,14 +407,16 @@ class _Parser:
                 parameters[name] = self.boolean(item, key)
                 continue
             number: float | int
-            if variable.kind == "Integer":
+            if variable.kind in ("Integer", "Enumeration"):
                 number = self.integer(item, key)
             else:
                 number = self.number(item, key)
             if variable.min is not None and number < variable.min:
-                raise self.fail(key, f"must be >= {variable.min:g} {variable.unit}, got {item}")
+                bound = f"{variable.lower_bound_text()} {variable.unit}".strip()
+                raise self.fail(key, f"must be {bound}, got {item}")
             if variable.max is not None and number > variable.max:
-                raise self.fail(key, f"must be <= {variable.max:g} {variable.unit}, got {item}")
+                bound = f"{variable.upper_bound_text()} {variable.unit}".strip()
+                raise self.fail(key, f"must be {bound}, got {item}")
             parameters[name] = number
         return parameters
 

@@ -34,7 +34,7 @@ import fmpy
 from fmpy.build import build_platform_binary
 
 from canloop.errors import CanloopError
-from fmu import model_description
+from fmu import documentation, model_description
 
 SOURCE_DIR = Path(__file__).resolve().parent / "src"
 FMI_HEADER_DIR = Path(fmpy.__file__).resolve().parent / "c-code"
@@ -153,7 +153,7 @@ def source_hash(fmi_version: int, platforms: Sequence[str] | None = None) -> str
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     for name in FMI_HEADERS[fmi_version]:
         digest.update((FMI_HEADER_DIR / name).read_bytes())
-    for module in (model_description.__file__, __file__):
+    for module in (model_description.__file__, documentation.__file__, __file__):
         digest.update(Path(module).read_bytes())
     digest.update(model_description.generator_fingerprint().encode())
     if platforms is None:
@@ -173,12 +173,19 @@ def stage_fmu(fmi_version: int, unzip_dir: Path) -> None:
     for name in FMI_HEADERS[fmi_version]:
         shutil.copyfile(FMI_HEADER_DIR / name, sources / name)
     (sources / GENERATED_HEADER).write_text(model_description.variables_header())
+    (sources / "token.h").write_text(model_description.token_header(fmi_version))
+    generated_at = model_description.generation_time()
     if fmi_version == 2:
-        xml = model_description.model_description_fmi2()
+        xml = model_description.model_description_fmi2(generated_at)
     else:
-        xml = model_description.model_description_fmi3()
+        xml = model_description.model_description_fmi3(generated_at)
         (sources / "buildDescription.xml").write_text(model_description.build_description_fmi3())
     (unzip_dir / "modelDescription.xml").write_text(xml)
+    licenses = unzip_dir / "documentation" / "licenses"
+    licenses.mkdir(parents=True, exist_ok=True)
+    (unzip_dir / "documentation" / "index.html").write_text(documentation.index_html(fmi_version))
+    (licenses / "LICENSE.txt").write_text(documentation.MIT_LICENSE)
+    (licenses / "FMI-headers.txt").write_text(documentation.FMI_HEADERS_NOTICE)
 
 
 @contextlib.contextmanager

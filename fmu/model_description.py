@@ -11,17 +11,46 @@ two FMI versions and the C code.
 from __future__ import annotations
 
 import hashlib
+import os
+import time
 import uuid
+from importlib import metadata
+from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from fmu.variables import VARIABLES, Variable, value_reference
+from fmu.variables import BY_NAME, VARIABLES, VEHICLE_MODELS, Variable, value_reference
 
 MODEL_IDENTIFIER = "VehiclePlant"
 MODEL_DESCRIPTION = (
     "Kinematic bicycle (Alcala et al. eq. 1) or dynamic single-track vehicle with first-order "
     "actuator filters, limits and seeded sensor/process noise"
 )
-GENERATION_TOOL = "canloop fmu/model_description.py"
+AUTHOR = "canloop contributors"
+COPYRIGHT = "Copyright (c) canloop contributors"
+LICENSE = "MIT (documentation/licenses/LICENSE.txt); FMI headers: 2-Clause BSD"
+ENUMERATION_TYPE = "VehicleModel"
+SOURCE_DIR = Path(__file__).resolve().parent / "src"
+#: Stands in for the build time wherever the generated text feeds a cache key.
+FIXED_TIME = "1970-01-01T00:00:00Z"
+
+
+def package_version() -> str:
+    """The canloop package version (the FMU's ``version``)."""
+    try:
+        return metadata.version("canloop")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
+
+
+def generation_tool() -> str:
+    return f"canloop {package_version()} (fmu/model_description.py)"
+
+
+def generation_time() -> str:
+    """UTC build time for generationDateAndTime; ``$SOURCE_DATE_EPOCH`` makes it reproducible."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    seconds = int(epoch) if epoch and epoch.isdigit() else int(time.time())
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(seconds))
 DEFAULT_STEP_SIZE = 0.1  # s, the paper's sampling time Ts
 DEFAULT_STOP_TIME = 10.0  # s
 
@@ -34,7 +63,7 @@ LOG_CATEGORIES: tuple[tuple[str, str], ...] = (
     ("logStatusError", "Errors: invalid parameters or inputs, calls in the wrong state"),
 )
 
-#: Unit name -> SI base-unit exponents (empty: no integer exponents, e.g. m/s^0.5).
+#: Unit name -> SI base-unit exponents (FMI BaseUnit attributes).
 UNITS: dict[str, dict[str, int]] = {
     "s": {"s": 1},
     "m": {"m": 1},
@@ -45,32 +74,39 @@ UNITS: dict[str, dict[str, int]] = {
     "kg": {"kg": 1},
     "kg.m2": {"kg": 1, "m": 2},
     "N/rad": {"kg": 1, "m": 1, "s": -2, "rad": -1},
-    "m/s0.5": {},
-    "rad/s0.5": {},
-    "m/s1.5": {},
+}
+#: Display units: unit -> (display unit name, factor); value_display = factor * value.
+DISPLAY_UNITS: dict[str, tuple[str, float]] = {
+    "rad": ("deg", 57.29577951308232),
+    "rad/s": ("deg/s", 57.29577951308232),
 }
 
-_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Enumeration",
+               "Boolean": "Boolean"}
 
 
 def _table_fingerprint() -> str:
-    """Canonical text of the variable table (what the instantiation token depends on)."""
-    return "\n".join(
-        f"{value_reference(v.name)}|{v.name}|{v.kind}|{v.causality}|{v.start!r}|{v.unit}"
-        for v in VARIABLES
-    )
+    """Canonical text of the variable table and the enumeration items."""
+    rows = [f"{value_reference(v.name)}|{v!r}" for v in VARIABLES]
+    return "\n".join([*rows, repr(VEHICLE_MODELS)])
 
 
-def instantiation_token() -> str:
-    """The FMI 2.0 guid / FMI 3.0 instantiationToken: a UUID5 of the variable table."""
-    digest = uuid.uuid5(uuid.NAMESPACE_URL, f"canloop:{MODEL_IDENTIFIER}:{_table_fingerprint()}")
-    return "{" + str(digest) + "}"
+def instantiation_token(fmi_version: int) -> str:
+    """The FMI 2.0 guid / FMI 3.0 instantiationToken: a UUID5 of the model sources (every
+    fmu/src file), the variable table and the FMI version, so it changes with the model and
+    differs between the two FMUs."""
+    digest = hashlib.sha256()
+    for path in sorted(SOURCE_DIR.glob("*.[ch]")):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    digest.update(_table_fingerprint().encode())
+    name = f"canloop:{MODEL_IDENTIFIER}:fmi{fmi_version}:{digest.hexdigest()}"
+    return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, name)) + "}"
 
 
 def _format_value(variable: Variable, value: float | int | bool) -> str:
     if variable.kind == "Boolean":
         return "true" if value else "false"
-    if variable.kind == "Integer":
+    if variable.kind in ("Integer", "Enumeration"):
         return str(int(value))
     return repr(float(value))
 
@@ -87,14 +123,39 @@ def _unit_definitions(indent: str) -> list[str]:
     used = sorted({v.unit for v in VARIABLES if v.unit} | {"s"})
     lines = [f"{indent}<UnitDefinitions>"]
     for unit in used:
-        exponents = UNITS[unit]
-        if exponents:
-            attributes = " ".join(f'{base}="{exp}"' for base, exp in exponents.items())
-            lines.append(f'{indent}  <Unit name="{unit}"><BaseUnit {attributes}/></Unit>')
-        else:
-            lines.append(f'{indent}  <Unit name="{unit}"/>')
+        attributes = " ".join(f'{base}="{exp}"' for base, exp in UNITS[unit].items())
+        display = ""
+        if unit in DISPLAY_UNITS:
+            name, factor = DISPLAY_UNITS[unit]
+            display = f'<DisplayUnit name="{name}" factor="{factor!r}"/>'
+        lines.append(f'{indent}  <Unit name="{unit}"><BaseUnit {attributes}/>{display}</Unit>')
     lines.append(f"{indent}</UnitDefinitions>")
     return lines
+
+
+def _type_definitions(fmi_version: int, indent: str) -> list[str]:
+    """The VehicleModel enumeration (FMI 2.0 SimpleType, FMI 3.0 EnumerationType)."""
+    items = [
+        f'<Item name="{name}" value="{value}" description={quoteattr(text)}/>'
+        for name, value, text in VEHICLE_MODELS
+    ]
+    if fmi_version == 2:
+        return [
+            f"{indent}<TypeDefinitions>",
+            f'{indent}  <SimpleType name="{ENUMERATION_TYPE}">',
+            f"{indent}    <Enumeration>",
+            *[f"{indent}      {item}" for item in items],
+            f"{indent}    </Enumeration>",
+            f"{indent}  </SimpleType>",
+            f"{indent}</TypeDefinitions>",
+        ]
+    return [
+        f"{indent}<TypeDefinitions>",
+        f'{indent}  <EnumerationType name="{ENUMERATION_TYPE}">',
+        *[f"{indent}    {item}" for item in items],
+        f"{indent}  </EnumerationType>",
+        f"{indent}</TypeDefinitions>",
+    ]
 
 
 def _log_categories(indent: str) -> list[str]:
@@ -107,12 +168,15 @@ def _log_categories(indent: str) -> list[str]:
     return lines
 
 
-def _header_attributes(fmi_version: int) -> str:
+def _header_attributes(fmi_version: int, generated_at: str) -> str:
     token_name = "guid" if fmi_version == 2 else "instantiationToken"
     return (
         f'fmiVersion="{fmi_version}.0" modelName="{MODEL_IDENTIFIER}" '
-        f'{token_name}="{instantiation_token()}" description={quoteattr(MODEL_DESCRIPTION)} '
-        f'generationTool="{GENERATION_TOOL}" variableNamingConvention="flat"'
+        f'{token_name}="{instantiation_token(fmi_version)}" '
+        f"description={quoteattr(MODEL_DESCRIPTION)} author={quoteattr(AUTHOR)} "
+        f'version="{package_version()}" copyright={quoteattr(COPYRIGHT)} '
+        f"license={quoteattr(LICENSE)} generationTool={quoteattr(generation_tool())} "
+        f'generationDateAndTime="{generated_at}" variableNamingConvention="flat"'
     )
 
 
@@ -137,10 +201,15 @@ def _variable_attributes(variable: Variable) -> list[str]:
 
 
 def _type_attributes(variable: Variable) -> list[str]:
-    """unit, min, max, start: on the type element in FMI 2.0, on the variable in FMI 3.0."""
+    """declaredType, unit, displayUnit, min, max, start: on the type element in FMI 2.0, on
+    the variable in FMI 3.0."""
     attributes = []
+    if variable.kind == "Enumeration":
+        attributes.append(f'declaredType="{ENUMERATION_TYPE}"')
     if variable.kind == "Real" and variable.unit:
         attributes.append(f'unit="{variable.unit}"')
+        if variable.unit in DISPLAY_UNITS:
+            attributes.append(f'displayUnit="{DISPLAY_UNITS[variable.unit][0]}"')
     for name in ("min", "max", "start"):
         value = getattr(variable, name)
         if value is not None:
@@ -148,11 +217,12 @@ def _type_attributes(variable: Variable) -> list[str]:
     return attributes
 
 
-def model_description_fmi2() -> str:
+def model_description_fmi2(generated_at: str = FIXED_TIME) -> str:
     """The FMI 2.0 co-simulation modelDescription.xml."""
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
-        f"<fmiModelDescription {_header_attributes(2)} numberOfEventIndicators=\"0\">",
+        f"<fmiModelDescription {_header_attributes(2, generated_at)} "
+        'numberOfEventIndicators="0">',
         f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" '
         'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" '
         'canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">',
@@ -161,6 +231,7 @@ def model_description_fmi2() -> str:
         "    </SourceFiles>",
         "  </CoSimulation>",
         *_unit_definitions("  "),
+        *_type_definitions(2, "  "),
         *_log_categories("  "),
         f'  <DefaultExperiment startTime="0.0" stopTime="{DEFAULT_STOP_TIME!r}" '
         f'stepSize="{DEFAULT_STEP_SIZE!r}"/>',
@@ -187,15 +258,18 @@ def model_description_fmi2() -> str:
     return "\n".join(lines)
 
 
-def model_description_fmi3() -> str:
+def model_description_fmi3(generated_at: str = FIXED_TIME) -> str:
     """The FMI 3.0 co-simulation modelDescription.xml."""
+    step = BY_NAME["integration_step"].start
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
-        f"<fmiModelDescription {_header_attributes(3)}>",
+        f"<fmiModelDescription {_header_attributes(3, generated_at)}>",
         f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" '
         'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true" '
-        'canSerializeFMUState="true" hasEventMode="false" providesIntermediateUpdate="false"/>',
+        'canSerializeFMUState="true" hasEventMode="false" providesIntermediateUpdate="false" '
+        f'fixedInternalStepSize="{step!r}"/>',
         *_unit_definitions("  "),
+        *_type_definitions(3, "  "),
         *_log_categories("  "),
         f'  <DefaultExperiment startTime="0.0" stopTime="{DEFAULT_STOP_TIME!r}" '
         f'stepSize="{DEFAULT_STEP_SIZE!r}"/>',
@@ -274,7 +348,6 @@ def variables_header() -> str:
         "#define VARIABLES_H",
         "",
         f'#define MODEL_IDENTIFIER_STRING "{MODEL_IDENTIFIER}"',
-        f'#define INSTANTIATION_TOKEN "{instantiation_token()}"',
         "",
         "typedef enum {",
         "    vr_time = 0,",
@@ -284,7 +357,7 @@ def variables_header() -> str:
         "",
         "/* X(name, start) tables by type and causality. */",
     ]
-    for kind in ("Real", "Integer", "Boolean"):
+    for kind in ("Real", "Integer", "Enumeration", "Boolean"):
         for causality in ("input", "output", "parameter"):
             macro = f"{kind.upper()}_{causality.upper()}S"
             lines += _x_table(macro, kind, causality)
@@ -292,14 +365,28 @@ def variables_header() -> str:
     return "\n".join(lines)
 
 
+def token_header(fmi_version: int) -> str:
+    """``token.h`` (generated into each FMU's sources/ only): that FMU's guid/token."""
+    return (
+        "/* Generated by fmu/model_description.py: the FMI "
+        f"{fmi_version}.0 guid / instantiationToken. */\n"
+        "#ifndef TOKEN_H\n#define TOKEN_H\n"
+        f'#define INSTANTIATION_TOKEN "{instantiation_token(fmi_version)}"\n'
+        "#endif /* TOKEN_H */\n"
+    )
+
+
 def generator_fingerprint() -> str:
-    """Hash of everything this module generates (part of the build cache key)."""
+    """Hash of everything this module generates (part of the build cache key; the build
+    time is left out)."""
     text = "\0".join(
         (
             model_description_fmi2(),
             model_description_fmi3(),
             build_description_fmi3(),
             variables_header(),
+            token_header(2),
+            token_header(3),
         )
     )
     return hashlib.sha256(text.encode()).hexdigest()

@@ -60,7 +60,7 @@ def _checked_parameters(
         kind = BY_NAME[name].kind
         if kind == "Real":
             checked[name] = float(value)
-        elif kind == "Integer":
+        elif kind in ("Integer", "Enumeration"):
             if isinstance(value, bool) or int(value) != value:
                 raise ValueError(f"plant parameter {name!r} must be an integer, got {value!r}")
             checked[name] = int(value)
@@ -215,6 +215,8 @@ class Plant:
                 setter = slave.setReal if self.fmi_version == 2 else slave.setFloat64
             elif kind == "Integer":
                 setter = slave.setInteger if self.fmi_version == 2 else slave.setInt32
+            elif kind == "Enumeration":  # FMI 3.0 accesses enumerations as Int64
+                setter = slave.setInteger if self.fmi_version == 2 else slave.setInt64
             else:
                 setter = slave.setBoolean
             self._guarded(lambda s=setter, r=vr, v=value: s(r, [v]), f"setting {name}")

@@ -1,9 +1,9 @@
 """``PythonPlant``: the FMU's kinematic model in plain Python (no noise).
 
-Same equations as ``fmu/src/model.c`` with model = 0: kinematic bicycle (Alcala et al. eq. 1)
-in standard axes at the rear axle, exact first-order rate-limited actuators, RK4 on the pose
-at ``integration_step`` with the last sub-step shortened. It is the benchmark baseline and a
-plain-Python plant for quick studies; it agrees with the FMU (noise off) to rounding.
+Same equations as ``fmu/src/model.c`` with vehicle_model = 0: kinematic bicycle (Alcala et
+al. eq. 1) in standard axes at the rear axle, exact first-order rate-limited actuators, RK4 on
+the pose at ``integration_step`` with the last sub-step shortened. It is the benchmark baseline
+and a plain-Python plant for quick studies; it agrees with the FMU (noise off) to rounding.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ class PythonPlant:
     def __init__(self, parameters: Mapping[str, float] | None = None) -> None:
         values = {name: float(BY_NAME[name].start) for name in KINEMATIC_PARAMETERS}
         for name, value in (parameters or {}).items():
-            if name == "model" and value == 0:
+            if name == "vehicle_model" and value == 0:
                 continue
             if name not in values:
                 raise ValueError(f"PythonPlant has no parameter {name!r} (kinematic model only)")

@@ -176,7 +176,7 @@ UNDERSTEER_GRADIENT = MASS / WHEELBASE * (B / CF - A / CR)  # s2/m, linear singl
 
 
 def steady_yaw_rate(model: int, speed: float, steering: float, fmu_path: Path) -> float:
-    parameters = {**QUIET, "model": model, "speed0": speed, "steering0": steering}
+    parameters = {**QUIET, "vehicle_model": model, "speed0": speed, "steering0": steering}
     with Plant(parameters, 2, fmu_path) as plant:
         run(plant, steering, speed, 10.0)  # slowest mode at 14 m/s decays at ~5 1/s
         return plant.truth().yaw_rate
@@ -217,7 +217,7 @@ def test_dynamic_model_below_blend_speed_is_the_kinematic_model(fmu_paths: dict[
     """Below blend_speed_low (1 m/s) the blend factor is 0: bit-identical pose."""
     poses = []
     for model in (0, 1):
-        with Plant({**QUIET, "model": model}, 2, fmu_paths[2]) as plant:
+        with Plant({**QUIET, "vehicle_model": model}, 2, fmu_paths[2]) as plant:
             run(plant, 0.3, 0.8, 10.0)
             poses.append(plant.truth())
     assert poses[0] == poses[1]
@@ -226,7 +226,7 @@ def test_dynamic_model_below_blend_speed_is_the_kinematic_model(fmu_paths: dict[
 def test_dynamic_model_is_well_behaved_down_to_standstill(fmu_paths: dict[int, Path]) -> None:
     """Braking from 15 m/s to rest while steering, then standing with full lock: finite
     outputs, zero yaw rate and lateral velocity at rest, no motion while stopped."""
-    parameters = {**QUIET, "model": 1, "speed0": 15.0}
+    parameters = {**QUIET, "vehicle_model": 1, "speed0": 15.0}
     with Plant(parameters, 2, fmu_paths[2]) as plant:
         plant.set_command(0.1, 0.0)
         for _ in range(60):

@@ -76,8 +76,12 @@ def test_ensure_fmu_builds_once_and_caches(
     assert first.is_relative_to(tmp_path) and first.is_file()
     stamp = first.stat().st_mtime_ns
     assert build.ensure_fmu(2) == first and first.stat().st_mtime_ns == stamp
-    # a fresh build reproduces the cached session FMU byte for byte (deterministic zip)
-    assert first.read_bytes() == fmu_paths[2].read_bytes()
+    # with a fixed build time (SOURCE_DATE_EPOCH) two builds are identical byte for byte
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    again = [build.build_fmu(2, tmp_path / name).read_bytes() for name in ("a", "b")]
+    assert again[0] == again[1]
+    description = fmpy.read_model_description(str(tmp_path / "a" / "VehiclePlant.fmu"))
+    assert description.generationDateAndTime == "2023-11-14T22:13:20Z"
 
 
 def test_cli_info_lists_every_variable(capsys: pytest.CaptureFixture[str]) -> None:
@@ -112,7 +116,10 @@ EXCHANGE = textwrap.dedent(
     execution.real_initial_value(index, value_reference("steering_cmd"), 0.15)
     execution.real_initial_value(index, value_reference("speed_cmd"), 6.0)
     execution.integer_initial_value(index, value_reference("seed"), 17)
-    execution.integer_initial_value(index, value_reference("model"), 1)
+    # libcosim ignores FMI 2.0 Enumeration variables ("variable type not supported"): the
+    # setter fails, and the plant keeps vehicle_model's start value (kinematic).
+    assert not execution.integer_initial_value(index, value_reference("vehicle_model"), 1)
+    execution.real_initial_value(index, value_reference("tau_speed"), 0.3)
     references = [value_reference(name) for name in OUTPUTS]
     rows = []
     for _ in range(steps):
@@ -135,7 +142,7 @@ def test_libcosim_runs_the_fmu_bit_identically_to_fmpy(fmu_paths: dict[int, Path
     assert completed.returncode == 0, completed.stderr[-2000:]
     line = next(s for s in completed.stdout.splitlines() if s.startswith("RESULT "))
     libcosim_rows = json.loads(line.removeprefix("RESULT "))
-    with Plant({"seed": 17, "model": 1}, 2, fmu_paths[2]) as plant:
+    with Plant({"seed": 17, "tau_speed": 0.3}, 2, fmu_paths[2]) as plant:
         plant.set_command(0.15, 6.0)
         fmpy_rows = []
         for _ in range(steps):
@@ -143,3 +150,39 @@ def test_libcosim_runs_the_fmu_bit_identically_to_fmpy(fmu_paths: dict[int, Path
             out = plant.outputs()
             fmpy_rows.append([out[name] for name in OUTPUTS])
     assert libcosim_rows == fmpy_rows
+
+
+def test_cli_info_of_an_exported_fmu_names_token_and_binaries(
+    fmu_paths: dict[int, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["fmu", "info", str(fmu_paths[3])]) == 0
+    text = capsys.readouterr().out
+    assert model_description.instantiation_token(3) in text and "FMI 3.0" in text
+    assert "Binaries: x86_64-linux" in text and "other sources" not in text
+
+
+def _foreign_fmu(path: Path) -> Path:
+    xml = model_description.model_description_fmi2().replace(
+        'modelName="VehiclePlant"', 'modelName="Thermostat"')  # fmt: skip
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("modelDescription.xml", xml)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda p: (p.write_bytes(b"not a zip"), p)[1], "is not a valid FMU"),
+        (lambda p: (zipfile.ZipFile(p, "w").close(), p)[1], "is not a valid FMU"),
+        (_foreign_fmu, "is not the canloop plant FMU"),
+        (lambda p: p.with_name("missing.fmu"), "no such FMU file"),
+    ],
+    ids=["corrupt", "empty-zip", "foreign", "missing"],
+)
+def test_cli_info_of_a_bad_fmu_is_a_one_line_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], make, message: str
+) -> None:
+    path = make(tmp_path / "x.fmu")
+    assert main(["fmu", "info", str(path)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and message in error, error

@@ -41,7 +41,7 @@ def test_same_seed_is_bit_identical_different_seed_differs(
 
 def test_fmi2_and_fmi3_give_identical_trajectories(fmu_paths: dict[int, Path]) -> None:
     for model in (0, 1):
-        parameters = {"seed": 5, "model": model, "speed0": 4.0}
+        parameters = {"seed": 5, "vehicle_model": model, "speed0": 4.0}
         with Plant(parameters, 2, fmu_paths[2]) as a, Plant(parameters, 3, fmu_paths[3]) as b:
             assert trajectory(a) == trajectory(b)
 
@@ -109,7 +109,7 @@ def test_restored_state_reproduces_the_continuation(
     fmu_paths: dict[int, Path], fmi_version: int
 ) -> None:
     """get/set FMU state and serialize/deserialize (PRNG included): bit-for-bit replay."""
-    parameters = {"seed": 21, "model": 1, "speed0": 6.0}
+    parameters = {"seed": 21, "vehicle_model": 1, "speed0": 6.0}
     with Plant(parameters, fmi_version, fmu_paths[fmi_version]) as plant:
         trajectory(plant, 15)
         saved, serialized, saved_time = plant.get_state(), plant.serialize_state(), plant.time

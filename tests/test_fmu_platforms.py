@@ -43,7 +43,7 @@ from fmu.variables import OUTPUTS
 RELATIVE_TOLERANCE = 1e-12
 STEPS = 100
 STEP_SIZE = 0.1
-PARAMETERS: dict[str, float | int | bool] = {"seed": 17, "model": 1, "mass": 700.0}
+PARAMETERS: dict[str, float | int | bool] = {"seed": 17, "vehicle_model": 1, "mass": 700.0}
 FMI2_FOLDERS = ("darwin64", "linux64", "win64")
 #: Symbols every Mach-O dylib defines (the linker adds them), besides the FMI API.
 MACHO_LINKER_SYMBOLS = {"_mh_dylib_header", "__dso_handle"}

@@ -27,7 +27,7 @@ from fmu.variables import OUTPUTS
 
 STEPS = 40
 STEP_SIZE = 0.1
-PARAMETERS: dict[str, float | int | bool] = {"seed": 5, "model": 1}
+PARAMETERS: dict[str, float | int | bool] = {"seed": 5, "vehicle_model": 1}
 COMPILER = shutil.which("cc") or shutil.which("gcc")
 pytestmark = pytest.mark.skipif(COMPILER is None, reason="no system C compiler (cc)")
 

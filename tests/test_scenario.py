@@ -69,7 +69,7 @@ def test_paper_scenario_matches_the_issue() -> None:
     # the authors' sensor noise (../shared/paper/NOTES.md)
     assert scenario.plant["noise_x"] == 0.001 and scenario.plant["noise_y"] == 0.001
     assert scenario.plant["noise_yaw"] == 1e-4 and scenario.plant["noise_speed"] == 0.005
-    assert scenario.plant["model"] == 0 and scenario.initial_pose().x == 30.0
+    assert scenario.plant["vehicle_model"] == 0 and scenario.initial_pose().x == 30.0
 
 
 def test_high_speed_reaches_15_m_s() -> None:
@@ -188,8 +188,9 @@ WAYPOINTS = "[reference]\nwaypoints = [[0, 0], [50, 0], [50, 50]]\n"
         (WAYPOINTS + "[plant]\nnoise_z = 0.1\n", "plant.noise_z", "unknown plant parameter"),
         (WAYPOINTS + "[plant]\nseed = 1.5\n", "plant.seed", "integer"),
         (WAYPOINTS + "[plant]\nnoise_enabled = 1\n", "plant.noise_enabled", "true or false"),
-        (WAYPOINTS + "[plant]\nwheelbase = -1.0\n", "plant.wheelbase", ">= 0"),
-        (WAYPOINTS + "[plant]\nmodel = 2\n", "plant.model", "<= 1"),
+        (WAYPOINTS + "[plant]\nwheelbase = -1.0\n", "plant.wheelbase", "> 0 m"),
+        (WAYPOINTS + "[plant]\nsteering_max = 2.0\n", "plant.steering_max", "< pi/2"),
+        (WAYPOINTS + "[plant]\nvehicle_model = 2\n", "plant.vehicle_model", "<= 1"),
         (WAYPOINTS + '[plant]\nwheelbase = "long"\n', "plant.wheelbase", "number"),
         (WAYPOINTS + "[plant]\nx0 = 3.0\n", "plant.x0", "initial_offset"),
         (WAYPOINTS + "[initial_offset]\nheading = 200\n", "initial_offset.heading", "degrees"),

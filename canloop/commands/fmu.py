@@ -40,29 +40,58 @@ def _format_start(value: float | int | bool | None) -> str:
     return f"{value:g}"
 
 
+def _read_fmu(path: Path) -> tuple[int, str, list[str]]:
+    """(FMI version, token, binary folders) of a VehiclePlant FMU; CanloopError otherwise."""
+    import fmpy
+
+    from fmu import model_description
+
+    if not path.is_file():
+        raise CanloopError(f"{path}: no such FMU file")
+    try:
+        description = fmpy.read_model_description(str(path))
+    except Exception as error:  # fmpy raises zip, XML and schema errors of many types
+        reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise CanloopError(f"{path} is not a valid FMU: {reason}") from error
+    if description.modelName != model_description.MODEL_IDENTIFIER:
+        raise CanloopError(
+            f"{path} is not the canloop plant FMU (modelName {description.modelName!r}, "
+            f"expected {model_description.MODEL_IDENTIFIER!r})"
+        )
+    version = 2 if description.fmiVersion == "2.0" else 3
+    token = description.guid if version == 2 else description.instantiationToken
+    return version, token, _binary_folders(path)
+
+
 def _info(args: argparse.Namespace) -> int:
     from fmu import model_description
     from fmu.variables import VARIABLES, value_reference
 
     version = int(args.fmi_version)
+    token = model_description.instantiation_token(version)
+    platforms = ""
+    if args.fmu is not None:
+        version, token, folders = _read_fmu(Path(args.fmu))
+        platforms = f"\nBinaries: {', '.join(folders) or 'none (sources only)'}"
+        if token != model_description.instantiation_token(version):
+            platforms += " (built from other sources than this checkout's)"
     print(
-        f"{model_description.MODEL_IDENTIFIER} (FMI {version}.0 co-simulation), "
-        f"token {model_description.instantiation_token()}"
+        f"{model_description.MODEL_IDENTIFIER} (FMI {version}.0 co-simulation), token {token}"
+        f"{platforms}"
     )
     print(model_description.MODEL_DESCRIPTION)
+    fmi3_types = {"Real": "Float64", "Integer": "Int32"}
     for causality, title in (("input", "Inputs"), ("output", "Outputs"),
                              ("parameter", "Parameters")):  # fmt: skip
         print(f"\n{title}:")
-        print(f"  {'vr':>3}  {'name':<26} {'type':<8} {'unit':<9} {'start':>10}  description")
+        print(f"  {'vr':>3}  {'name':<26} {'type':<11} {'unit':<6} {'start':>10}  description")
         for variable in VARIABLES:
             if variable.causality != causality:
                 continue
-            kind = variable.kind if version == 2 else {"Real": "Float64", "Integer": "Int32"}.get(
-                variable.kind, variable.kind
-            )
+            kind = variable.kind if version == 2 else fmi3_types.get(variable.kind, variable.kind)
             print(
-                f"  {value_reference(variable.name):>3}  {variable.name:<26} {kind:<8} "
-                f"{variable.unit or '-':<9} {_format_start(variable.start):>10}  "
+                f"  {value_reference(variable.name):>3}  {variable.name:<26} {kind:<11} "
+                f"{variable.unit or '-':<6} {_format_start(variable.start):>10}  "
                 f"{variable.description}"
             )
     return 0
@@ -107,7 +136,10 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     build.set_defaults(func=_build)
 
     info = commands.add_parser("info", help="list the FMU's variables and parameters")
-    info.add_argument("--fmi-version", choices=("2", "3"), default="2")
+    info.add_argument("fmu", nargs="?", help="an exported FMU to describe (default: this "
+                      "checkout's model)")  # fmt: skip
+    info.add_argument("--fmi-version", choices=("2", "3"), default="2",
+                      help="without FMU: which version to describe")  # fmt: skip
     info.set_defaults(func=_info)
 
     export = commands.add_parser("export", help="write the FMU(s) for other FMI tools")

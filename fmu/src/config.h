@@ -2,11 +2,12 @@
 #ifndef CONFIG_H
 #define CONFIG_H
 
+#include "token.h"     /* generated per FMU: INSTANTIATION_TOKEN */
 #include "variables.h"
 
 #define MODEL_IDENTIFIER VehiclePlant
 
-/* Plant model variants (parameter "model"). */
+/* Plant model variants (parameter "vehicle_model", enumeration type VehicleModel). */
 #define MODEL_KINEMATIC 0
 #define MODEL_DYNAMIC 1
 

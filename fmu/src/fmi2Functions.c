@@ -100,11 +100,18 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[]) {
-    for (size_t i = 0; i < nvr; i++) {
-        int32_t v;
-        const Status status = instance_get_integer(INSTANCE, &vr[i], 1, &v);
+    for (size_t i = 0; i < nvr; i++) { /* Integer and Enumeration variables */
+        Status status;
+        if (model_enumeration_role(vr[i]) != ROLE_NONE) {
+            int64_t v;
+            status = instance_get_enumeration(INSTANCE, &vr[i], 1, &v);
+            value[i] = (fmi2Integer)v;
+        } else {
+            int32_t v;
+            status = instance_get_integer(INSTANCE, &vr[i], 1, &v);
+            value[i] = (fmi2Integer)v;
+        }
         if (status != STATUS_OK) return (fmi2Status)status;
-        value[i] = (fmi2Integer)v;
     }
     return fmi2OK;
 }
@@ -135,9 +142,15 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[]) {
-    for (size_t i = 0; i < nvr; i++) {
-        const int32_t v = (int32_t)value[i];
-        const Status status = instance_set_integer(INSTANCE, &vr[i], 1, &v);
+    for (size_t i = 0; i < nvr; i++) { /* Integer and Enumeration variables */
+        Status status;
+        if (model_enumeration_role(vr[i]) != ROLE_NONE) {
+            const int64_t v = value[i];
+            status = instance_set_enumeration(INSTANCE, &vr[i], 1, &v);
+        } else {
+            const int32_t v = (int32_t)value[i];
+            status = instance_set_integer(INSTANCE, &vr[i], 1, &v);
+        }
         if (status != STATUS_OK) return (fmi2Status)status;
     }
     return fmi2OK;

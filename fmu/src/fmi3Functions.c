@@ -164,6 +164,20 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
     return (fmi3Status)instance_set_integer(INSTANCE, valueReferences, nValueReferences, values);
 }
 
+fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, fmi3Int64 values[], size_t nValues) {
+    if (!scalar_sizes(instance, nValueReferences, nValues, "fmi3GetInt64")) return fmi3Error;
+    return (fmi3Status)instance_get_enumeration(INSTANCE, valueReferences, nValueReferences,
+                                                values);
+}
+
+fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, const fmi3Int64 values[], size_t nValues) {
+    if (!scalar_sizes(instance, nValueReferences, nValues, "fmi3SetInt64")) return fmi3Error;
+    return (fmi3Status)instance_set_enumeration(INSTANCE, valueReferences, nValueReferences,
+                                                values);
+}
+
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, fmi3Boolean values[], size_t nValues) {
     if (!scalar_sizes(instance, nValueReferences, nValues, "fmi3GetBoolean")) return fmi3Error;
@@ -203,7 +217,6 @@ NO_VARIABLES_OF_TYPE(fmi3GetUInt8, fmi3UInt8)
 NO_VARIABLES_OF_TYPE(fmi3GetInt16, fmi3Int16)
 NO_VARIABLES_OF_TYPE(fmi3GetUInt16, fmi3UInt16)
 NO_VARIABLES_OF_TYPE(fmi3GetUInt32, fmi3UInt32)
-NO_VARIABLES_OF_TYPE(fmi3GetInt64, fmi3Int64)
 NO_VARIABLES_OF_TYPE(fmi3GetUInt64, fmi3UInt64)
 NO_VARIABLES_OF_TYPE(fmi3GetString, fmi3String)
 NO_VARIABLES_OF_TYPE(fmi3SetFloat32, const fmi3Float32)
@@ -212,7 +225,6 @@ NO_VARIABLES_OF_TYPE(fmi3SetUInt8, const fmi3UInt8)
 NO_VARIABLES_OF_TYPE(fmi3SetInt16, const fmi3Int16)
 NO_VARIABLES_OF_TYPE(fmi3SetUInt16, const fmi3UInt16)
 NO_VARIABLES_OF_TYPE(fmi3SetUInt32, const fmi3UInt32)
-NO_VARIABLES_OF_TYPE(fmi3SetInt64, const fmi3Int64)
 NO_VARIABLES_OF_TYPE(fmi3SetUInt64, const fmi3UInt64)
 NO_VARIABLES_OF_TYPE(fmi3SetString, const fmi3String)
 

@@ -262,6 +262,29 @@ Status instance_set_integer(Instance *instance, const unsigned int vr[], size_t 
     return STATUS_OK;
 }
 
+Status instance_get_enumeration(Instance *instance, const unsigned int vr[], size_t n,
+                                int64_t value[]) {
+    if (!instance_check(instance, "GetInteger/GetInt64", ANY_PHASE)) return STATUS_ERROR;
+    for (size_t i = 0; i < n; i++) {
+        if (!model_get_enumeration(&instance->data, vr[i], &value[i])) {
+            instance_log_error(instance, "GetInteger/GetInt64: unknown value reference %u", vr[i]);
+            return STATUS_ERROR;
+        }
+    }
+    return STATUS_OK;
+}
+
+Status instance_set_enumeration(Instance *instance, const unsigned int vr[], size_t n,
+                                const int64_t value[]) {
+    if (!instance_check(instance, "SetInteger/SetInt64", ANY_PHASE)) return STATUS_ERROR;
+    for (size_t i = 0; i < n; i++) {
+        if (!settable(instance, vr[i], model_enumeration_role(vr[i]), "Integer/SetInt64"))
+            return STATUS_ERROR;
+    }
+    for (size_t i = 0; i < n; i++) model_set_enumeration(&instance->data, vr[i], value[i]);
+    return STATUS_OK;
+}
+
 Status instance_get_boolean(Instance *instance, unsigned int vr, bool *value) {
     if (!instance_check(instance, "GetBoolean", ANY_PHASE)) return STATUS_ERROR;
     if (!model_get_boolean(&instance->data, vr, value)) {

@@ -72,6 +72,11 @@ Status instance_set_real(Instance *instance, const unsigned int vr[], size_t n, 
 Status instance_get_integer(Instance *instance, const unsigned int vr[], size_t n, int32_t value[]);
 Status instance_set_integer(Instance *instance, const unsigned int vr[], size_t n,
                             const int32_t value[]);
+/* Enumerations: FMI 3.0 Int64 access; FMI 2.0 converts from its Integer type. */
+Status instance_get_enumeration(Instance *instance, const unsigned int vr[], size_t n,
+                                int64_t value[]);
+Status instance_set_enumeration(Instance *instance, const unsigned int vr[], size_t n,
+                                const int64_t value[]);
 /* Booleans as 0/1 in the importer's integer type are converted by the adapters. */
 Status instance_get_boolean(Instance *instance, unsigned int vr, bool *value);
 Status instance_set_boolean(Instance *instance, unsigned int vr, bool value);

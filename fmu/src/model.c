@@ -194,7 +194,7 @@ typedef struct { /* reciprocals of parameters, computed once per doStep */
 static void motion_derivative(const Variables *v, const Reciprocals *inv, const Actuation *u,
                               const Motion *s, double cos_yaw, double sin_yaw, Motion *ds) {
     const double kinematic_yaw_rate = u->speed * u->tan_steering * inv->inv_wheelbase;
-    if (v->model == MODEL_KINEMATIC) {
+    if (v->vehicle_model == MODEL_KINEMATIC) {
         ds->x = u->speed * cos_yaw;
         ds->y = u->speed * sin_yaw;
         ds->yaw = kinematic_yaw_rate;
@@ -318,7 +318,7 @@ static void sub_step(ModelData *m, const ZigguratTables *tables, const Reciproca
 
 static double true_yaw_rate(const Variables *v, const PlantState *st) {
     const double kinematic = st->speed * tan(st->steering) / v->wheelbase;
-    if (v->model == MODEL_KINEMATIC) return kinematic;
+    if (v->vehicle_model == MODEL_KINEMATIC) return kinematic;
     const double lambda = blend_factor(v, st->speed);
     return lambda * st->yaw_rate + (1.0 - lambda) * kinematic;
 }
@@ -334,7 +334,7 @@ static void update_outputs(ModelData *m, const ZigguratTables *tables) {
     v->yaw_rate_true = true_yaw_rate(v, st);
     v->steering_angle = st->steering;
     v->lateral_velocity =
-        v->model == MODEL_KINEMATIC
+        v->vehicle_model == MODEL_KINEMATIC
             ? 0.0
             : blend_factor(v, st->speed) * (st->lateral_velocity_cog - v->cog_to_rear * st->yaw_rate);
     if (!v->noise_enabled) {
@@ -379,8 +379,9 @@ static bool check_parameters(const Variables *v, char *error, size_t length) {
     REAL_PARAMETERS(X)
     REAL_INPUTS(X)
 #undef X
-    if (v->model != MODEL_KINEMATIC && v->model != MODEL_DYNAMIC)
-        FAIL("parameter model must be 0 (kinematic) or 1 (dynamic) (got %d)", (int)v->model);
+    if (v->vehicle_model != MODEL_KINEMATIC && v->vehicle_model != MODEL_DYNAMIC)
+        FAIL("parameter vehicle_model must be 0 (kinematic) or 1 (dynamic) (got %d)",
+             (int)v->vehicle_model);
     if (v->wheelbase <= 0.0) FAIL("parameter wheelbase must be > 0 m (got %g)", v->wheelbase);
     if (v->tau_steering < 0.0)
         FAIL("parameter tau_steering must be >= 0 s (got %g)", v->tau_steering);
@@ -395,41 +396,48 @@ static bool check_parameters(const Variables *v, char *error, size_t length) {
     if (v->decel_max <= 0.0) FAIL("parameter decel_max must be > 0 m/s2 (got %g)", v->decel_max);
     if (v->integration_step <= 0.0)
         FAIL("parameter integration_step must be > 0 s (got %g)", v->integration_step);
-    if (v->noise_x < 0.0 || v->noise_y < 0.0 || v->noise_yaw < 0.0 || v->noise_speed < 0.0 ||
-        v->noise_yaw_rate < 0.0 || v->process_noise_xy < 0.0 || v->process_noise_yaw < 0.0 ||
-        v->process_noise_speed < 0.0)
-        FAIL("noise standard deviations must be >= 0");
+    const double noise[] = {v->noise_x, v->noise_y, v->noise_yaw, v->noise_speed,
+                            v->noise_yaw_rate, v->process_noise_xy, v->process_noise_yaw,
+                            v->process_noise_speed};
+    const char *const noise_names[] = {"noise_x", "noise_y", "noise_yaw", "noise_speed",
+                                       "noise_yaw_rate", "process_noise_xy",
+                                       "process_noise_yaw", "process_noise_speed"};
+    for (size_t i = 0; i < sizeof(noise) / sizeof(noise[0]); i++) {
+        if (noise[i] < 0.0)
+            FAIL("parameter %s must be >= 0 (a standard deviation, got %g)", noise_names[i],
+                 noise[i]);
+    }
     if (v->speed0 < v->speed_min || v->speed0 > v->speed_max)
         FAIL("parameter speed0 (%g) must lie in [speed_min, speed_max] = [%g, %g]", v->speed0,
              v->speed_min, v->speed_max);
     if (fabs(v->steering0) > v->steering_max)
         FAIL("parameter steering0 (%g) must lie in [-steering_max, steering_max] (%g)",
              v->steering0, v->steering_max);
-    if (v->model == MODEL_DYNAMIC) {
-        if (v->cog_to_front <= 0.0)
-            FAIL("parameter cog_to_front must be > 0 m (got %g)", v->cog_to_front);
-        if (v->cog_to_rear <= 0.0)
-            FAIL("parameter cog_to_rear must be > 0 m (got %g)", v->cog_to_rear);
-        if (fabs(v->cog_to_front + v->cog_to_rear - v->wheelbase) >
-            GEOMETRY_RELATIVE_TOLERANCE * v->wheelbase)
-            FAIL("cog_to_front + cog_to_rear (%g) must equal wheelbase (%g)",
-                 v->cog_to_front + v->cog_to_rear, v->wheelbase);
-        if (v->mass <= 0.0) FAIL("parameter mass must be > 0 kg (got %g)", v->mass);
-        if (v->yaw_inertia <= 0.0)
-            FAIL("parameter yaw_inertia must be > 0 kg.m2 (got %g)", v->yaw_inertia);
-        if (v->cornering_stiffness_front <= 0.0)
-            FAIL("parameter cornering_stiffness_front must be > 0 N/rad (got %g)",
-                 v->cornering_stiffness_front);
-        if (v->cornering_stiffness_rear <= 0.0)
-            FAIL("parameter cornering_stiffness_rear must be > 0 N/rad (got %g)",
-                 v->cornering_stiffness_rear);
-        if (v->blend_speed_low <= 0.0)
-            FAIL("parameter blend_speed_low must be > 0 m/s in the dynamic model (got %g)",
-                 v->blend_speed_low);
-        if (v->blend_speed_low > v->blend_speed_high)
-            FAIL("parameter blend_speed_low (%g) must be <= blend_speed_high (%g)",
-                 v->blend_speed_low, v->blend_speed_high);
-    }
+    /* The dynamic model's parameters are checked whichever model is chosen: a value that
+     * would be rejected with vehicle_model = 1 is rejected with 0 as well. */
+    if (v->cog_to_front <= 0.0)
+        FAIL("parameter cog_to_front must be > 0 m (got %g)", v->cog_to_front);
+    if (v->cog_to_rear <= 0.0)
+        FAIL("parameter cog_to_rear must be > 0 m (got %g)", v->cog_to_rear);
+    if (fabs(v->cog_to_front + v->cog_to_rear - v->wheelbase) >
+        GEOMETRY_RELATIVE_TOLERANCE * v->wheelbase)
+        FAIL("cog_to_front + cog_to_rear (%g) must equal wheelbase (%g)",
+             v->cog_to_front + v->cog_to_rear, v->wheelbase);
+    if (v->mass <= 0.0) FAIL("parameter mass must be > 0 kg (got %g)", v->mass);
+    if (v->yaw_inertia <= 0.0)
+        FAIL("parameter yaw_inertia must be > 0 kg.m2 (got %g)", v->yaw_inertia);
+    if (v->cornering_stiffness_front <= 0.0)
+        FAIL("parameter cornering_stiffness_front must be > 0 N/rad (got %g)",
+             v->cornering_stiffness_front);
+    if (v->cornering_stiffness_rear <= 0.0)
+        FAIL("parameter cornering_stiffness_rear must be > 0 N/rad (got %g)",
+             v->cornering_stiffness_rear);
+    if (v->blend_speed_low <= 0.0)
+        FAIL("parameter blend_speed_low must be > 0 m/s (got %g)",
+             v->blend_speed_low);
+    if (v->blend_speed_low > v->blend_speed_high)
+        FAIL("parameter blend_speed_low (%g) must be <= blend_speed_high (%g)",
+             v->blend_speed_low, v->blend_speed_high);
     return true;
 }
 
@@ -442,6 +450,7 @@ void model_set_start_values(ModelData *m) {
     REAL_OUTPUTS(X)
     REAL_PARAMETERS(X)
     INTEGER_PARAMETERS(X)
+    ENUMERATION_PARAMETERS(X)
 #undef X
 #define X(name, start) m->var.name = (start) != 0;
     BOOLEAN_PARAMETERS(X)
@@ -543,6 +552,15 @@ VariableRole model_integer_role(unsigned int vr) {
     }
 }
 
+VariableRole model_enumeration_role(unsigned int vr) {
+    switch (vr) {
+#define X(name, start) case vr_##name:
+    ENUMERATION_PARAMETERS(X) return ROLE_PARAMETER;
+#undef X
+    default: return ROLE_NONE;
+    }
+}
+
 VariableRole model_boolean_role(unsigned int vr) {
     switch (vr) {
 #define X(name, start) case vr_##name:
@@ -560,6 +578,7 @@ const char *model_variable_name(unsigned int vr) {
     REAL_OUTPUTS(X)
     REAL_PARAMETERS(X)
     INTEGER_PARAMETERS(X)
+    ENUMERATION_PARAMETERS(X)
     BOOLEAN_PARAMETERS(X)
 #undef X
     default: return "(unknown)";
@@ -601,6 +620,26 @@ bool model_set_integer(ModelData *m, unsigned int vr, int32_t value) {
     switch (vr) {
 #define X(name, start) case vr_##name: m->var.name = value; return true;
     INTEGER_PARAMETERS(X)
+#undef X
+    default: return false;
+    }
+}
+
+bool model_get_enumeration(const ModelData *m, unsigned int vr, int64_t *value) {
+    switch (vr) {
+#define X(name, start) case vr_##name: *value = m->var.name; return true;
+    ENUMERATION_PARAMETERS(X)
+#undef X
+    default: return false;
+    }
+}
+
+/* Values outside int32 are stored as an invalid item (INT32_MIN) that initialization rejects. */
+bool model_set_enumeration(ModelData *m, unsigned int vr, int64_t value) {
+    const int32_t stored = (value < INT32_MIN || value > INT32_MAX) ? INT32_MIN : (int32_t)value;
+    switch (vr) {
+#define X(name, start) case vr_##name: m->var.name = stored; return true;
+    ENUMERATION_PARAMETERS(X)
 #undef X
     default: return false;
     }

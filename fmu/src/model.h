@@ -26,6 +26,7 @@ typedef struct {
 #undef X
 #define X(name, start) int32_t name;
     INTEGER_PARAMETERS(X)
+    ENUMERATION_PARAMETERS(X) /* FMI 2.0 Integer, FMI 3.0 Int64 access; values fit int32 */
 #undef X
 #define X(name, start) bool name;
     BOOLEAN_PARAMETERS(X)
@@ -84,12 +85,15 @@ bool model_do_step(ModelData *m, const ZigguratTables *tables, double step_size,
 VariableRole model_real_role(unsigned int vr);
 VariableRole model_integer_role(unsigned int vr);
 VariableRole model_boolean_role(unsigned int vr);
+VariableRole model_enumeration_role(unsigned int vr);
 const char *model_variable_name(unsigned int vr);
 
 bool model_get_real(const ModelData *m, unsigned int vr, double *value);
 bool model_set_real(ModelData *m, unsigned int vr, double value);
 bool model_get_integer(const ModelData *m, unsigned int vr, int32_t *value);
 bool model_set_integer(ModelData *m, unsigned int vr, int32_t value);
+bool model_get_enumeration(const ModelData *m, unsigned int vr, int64_t *value);
+bool model_set_enumeration(ModelData *m, unsigned int vr, int64_t value);
 bool model_get_boolean(const ModelData *m, unsigned int vr, bool *value);
 bool model_set_boolean(ModelData *m, unsigned int vr, bool value);
 

@@ -3,7 +3,6 @@
 #define VARIABLES_H
 
 #define MODEL_IDENTIFIER_STRING "VehiclePlant"
-#define INSTANTIATION_TOKEN "{cce851d0-41c7-5465-ba37-9b4bf3bb4f29}"
 
 typedef enum {
     vr_time = 0,
@@ -22,7 +21,7 @@ typedef enum {
     vr_steering_angle = 13,
     vr_lateral_velocity = 14,
     vr_accel = 15,
-    vr_model = 16,
+    vr_vehicle_model = 16,
     vr_wheelbase = 17,
     vr_cog_to_front = 18,
     vr_cog_to_rear = 19,
@@ -117,8 +116,14 @@ typedef enum {
 #define INTEGER_OUTPUTS(X)
 
 #define INTEGER_PARAMETERS(X) \
-    X(model, 0) \
     X(seed, 1)
+
+#define ENUMERATION_INPUTS(X)
+
+#define ENUMERATION_OUTPUTS(X)
+
+#define ENUMERATION_PARAMETERS(X) \
+    X(vehicle_model, 0)
 
 #define BOOLEAN_INPUTS(X)
 
