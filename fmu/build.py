@@ -260,7 +260,8 @@ def universal_binary(slices: Sequence[bytes]) -> bytes:
 
 
 def _cross_compile(
-    zig: Path, fmi_version: int, unzip_dir: Path, platforms: Sequence[str], log_dir: Path
+    zig: Path, fmi_version: int, unzip_dir: Path, platforms: Sequence[str], log_dir: Path,
+    kept_log_dir: Path,
 ) -> None:
     """Compile ``platforms`` with Zig into ``unzip_dir/binaries`` (two compilers at a time)."""
     sources = unzip_dir / "sources"
@@ -276,9 +277,13 @@ def _cross_compile(
         (work / "build.log").write_text(" ".join(command) + "\n" + completed.stdout +
                                         completed.stderr)  # fmt: skip
         if completed.returncode != 0 or not output.is_file():
+            kept_log = kept_log_dir / f"build-fmi{fmi_version}-{name}.log"  # outlives the temp dir
+            shutil.copyfile(work / "build.log", kept_log)
+            lines = completed.stderr.strip().splitlines()
+            first = next((line for line in lines if "error" in line), lines[0] if lines else "")
             raise BuildError(
                 f"cross-compiling the FMI {fmi_version}.0 FMU for {name} failed: "
-                f"{(completed.stderr.strip().splitlines() or ['no output'])[0]}"
+                f"{first.strip() or 'no output'}; compiler output in {kept_log}"
             )
         return output
 
@@ -336,7 +341,7 @@ def build_fmu(fmi_version: int, out_dir: Path, platforms: Sequence[str] | None =
         if zig is None:
             _local_build(fmi_version, unzip_dir, build_dir, out_dir)
         else:
-            _cross_compile(zig, fmi_version, unzip_dir, tuple(platforms or ()), build_dir)
+            _cross_compile(zig, fmi_version, unzip_dir, tuple(platforms or ()), build_dir, out_dir)
         partial = out_dir / (FMU_NAMES[fmi_version] + ".partial")
         _zip_dir(unzip_dir, partial)
         fmu_path = out_dir / FMU_NAMES[fmi_version]
