@@ -115,7 +115,8 @@ def _export(args: argparse.Namespace) -> int:
             raise CanloopError(str(error).splitlines()[0]) from error
         target = out_dir / source.name
         shutil.copyfile(source, target)
-        print(f"FMI {version}.0: {target} ({', '.join(_binary_folders(target))})")
+        folders = ", ".join(_binary_folders(target)) or "sources only: FMI 2.0 has no such platform"
+        print(f"FMI {version}.0: {target} ({folders})")
     return 0
 
 
