@@ -55,12 +55,15 @@ tau = 0 means no lag (the state moves at the rate limit).
 Integration: RK4 on (x, y, yaw, vy, r) at the fixed integration_step; a communication step
 that is not a multiple of it ends with one shorter sub-step."""
 
-NOISE = """Sensor noise: x, y, yaw, speed, yaw_rate = true value + sigma N(0, 1), drawn once per
-communication point and held. Process noise: after each internal sub-step of h seconds,
-x, y, yaw and speed get sigma sqrt(h / 1 s) N(0, 1) (sigma: the std of the random walk after
-1 s), speed is clipped to [speed_min, speed_max] again. N(0, 1) comes from a 256-layer
-Ziggurat over xoshiro256** seeded through splitmix64(seed): the same seed gives the same
-bits. noise_enabled = false gives measured outputs equal to the true ones."""
+NOISE = """Sensor noise: x, y, yaw, speed, yaw_rate = true value + sigma N(0, 1), one sample
+per output per communication point, held. Process noise: after each internal sub-step of h
+seconds, x, y, yaw and speed get sigma sqrt(h / 1 s) N(0, 1) (sigma: the std of the random walk
+after 1 s), speed is clipped to [speed_min, speed_max] again. The generator is counter-based:
+every N(0, 1) sample is addressed by (seed, k, channel), k = the number of sub-steps taken so
+far, so the same seed gives the same trajectory for any communication step that is a whole
+number of integration steps. The bits of a sample come from a splitmix64 stream started at a
+hash of the three, turned into N(0, 1) by a 256-layer Ziggurat. noise_enabled = false gives
+measured outputs equal to the true ones."""
 
 
 def _number(variable: Variable, value: float | int | bool | None) -> str:

@@ -114,7 +114,8 @@ VARIABLES: tuple[Variable, ...] = (
     Variable("integration_step", "Real", "parameter", 1e-3, "s",
              "Fixed internal integration step (RK4)", POSITIVE),
     # --- noise ---
-    Variable("seed", "Integer", "parameter", 1, "", "Seed of the plant's own PRNG"),
+    Variable("seed", "Integer", "parameter", 1, "",
+             "Seed of the plant's counter-based noise generator"),
     Variable("noise_enabled", "Boolean", "parameter", True, "",
              "Master switch for sensor and process noise"),
     Variable("noise_x", "Real", "parameter", 0.001, "m", "Sensor noise std on x", 0.0),

@@ -147,3 +147,34 @@ def test_fmpy_simulate_fmu_matches_plant(fmu_paths: dict[int, Path], fmi_version
         out = plant.outputs()
     assert result["time"][-1] == pytest.approx(3.0)
     assert [result[name][-1] for name in OUTPUTS] == [out[name] for name in OUTPUTS]
+
+
+@pytest.mark.parametrize("vehicle_model", [0, 1])
+def test_same_seed_gives_the_same_trajectory_for_any_communication_step(
+    fmu_paths: dict[int, Path], vehicle_model: int
+) -> None:
+    """Counter-based noise: every sample is keyed to (seed, sub-step index, channel), so
+    communication steps of 0.1, 0.05 and 0.01 s (whole numbers of the 1 ms integration step)
+    give the same true trajectory and the same measurements at the common times 0.1 j s. Not
+    bit for bit: cos/sin/tan are re-evaluated by libm at each communication point and carried
+    by rotation in between, so the trajectories differ by rounding (measured <= 4e-15); the
+    tolerance 1e-9 is a million times below the noise (1 mm), which a step-dependent
+    generator would change completely."""
+    parameters = {"seed": 23, "vehicle_model": vehicle_model, "speed0": 4.0,
+                  "process_noise_xy": 0.01, "process_noise_yaw": 0.01}  # fmt: skip
+    runs = {}
+    for step, per_tenth in ((0.1, 1), (0.05, 2), (0.01, 10)):
+        rows = []
+        with Plant(parameters, 2, fmu_paths[2]) as plant:
+            for j in range(40):
+                plant.set_command(*NOISY_MANEUVER[(j // 20) % 2])
+                for _ in range(per_tenth):
+                    plant.do_step(step)
+                rows.append(plant.outputs())
+        runs[step] = rows
+    for step in (0.05, 0.01):
+        for j, (coarse, fine) in enumerate(zip(runs[0.1], runs[step], strict=True)):
+            for name in OUTPUTS:
+                assert fine[name] == pytest.approx(coarse[name], abs=1e-9), (step, j, name)
+    reference = runs[0.1][-1]
+    assert abs(reference["x"] - reference["x_true"]) > 1e-6  # the noise is on

@@ -9,7 +9,7 @@
 
 #define MESSAGE_LENGTH 512
 #define TIME_RELATIVE_TOLERANCE 1e-9 /* currentCommunicationPoint vs the FMU's own time */
-#define STATE_MAGIC "VPLANT01"
+#define STATE_MAGIC "VPLANT02" /* 02: counter-based noise state */
 
 typedef struct { /* an FMU state snapshot */
     char magic[8];

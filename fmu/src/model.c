@@ -21,8 +21,11 @@
  * trajectories as inputs; the last sub-step of a communication step may be shorter.
  *
  * Noise: process noise std * sqrt(h) * N(0,1) added to x, y, yaw, v after every sub-step;
- * sensor noise drawn once per communication point and held. N(0,1) comes from a Ziggurat
- * sampler over xoshiro256** seeded by splitmix64(seed): same seed, same bits.
+ * sensor noise drawn once per communication point and held. Every N(0,1) sample is addressed
+ * by (seed, k, channel), k = the number of sub-steps taken so far (counter-based: a
+ * splitmix64 stream started at a hash of the three, fed to a Ziggurat sampler), so the same
+ * seed gives the same trajectory whatever the communication step size, as long as it is a
+ * whole number of integration steps.
  */
 #include <math.h>
 #include <stdio.h>
@@ -38,41 +41,39 @@
 #define TWO_POW_MINUS_53 1.1102230246251565e-16
 #define TWO_POW_53 9007199254740992.0
 
-/* ------------------------------------------------------------------ PRNG and normals */
+/* ------------------------------------------------------------------ counter-based noise */
 
-static uint64_t splitmix64(uint64_t *x) {
-    uint64_t z = (*x += 0x9e3779b97f4a7c15ULL);
+/* splitmix64's finalizer (Steele, Lea & Flood 2014): a bijective 64-bit mix. */
+static uint64_t mix64(uint64_t z) {
     z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
     z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
     return z ^ (z >> 31);
 }
 
-static void prng_seed(Prng *prng, int32_t seed) {
-    uint64_t x = (uint64_t)(uint32_t)seed;
-    for (int i = 0; i < 4; i++) prng->s[i] = splitmix64(&x);
+#define GOLDEN_GAMMA 0x9e3779b97f4a7c15ULL
+
+static uint64_t noise_key(int32_t seed) { return mix64((uint64_t)(uint32_t)seed ^ GOLDEN_GAMMA); }
+
+/* The bits of one normal sample: a splitmix64 stream that starts at a hash of the seed key,
+ * the sub-step index and the channel, so every sample is addressed by (seed, index, channel)
+ * and does not depend on how many samples came before (the communication step size). */
+static Stream noise_stream(const Noise *noise, uint64_t index, unsigned int channel) {
+    Stream stream;
+    stream.state = mix64(noise->key ^ mix64(index * NOISE_CHANNELS + channel + 1u));
+    return stream;
 }
 
-static uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
-
-static uint64_t prng_next(Prng *prng) { /* xoshiro256** 1.0 */
-    uint64_t *s = prng->s;
-    const uint64_t result = rotl(s[1] * 5, 7) * 9;
-    const uint64_t t = s[1] << 17;
-    s[2] ^= s[0];
-    s[3] ^= s[1];
-    s[1] ^= s[2];
-    s[0] ^= s[3];
-    s[2] ^= t;
-    s[3] = rotl(s[3], 45);
-    return result;
+static uint64_t stream_next(Stream *stream) {
+    stream->state += GOLDEN_GAMMA;
+    return mix64(stream->state);
 }
 
-static double uniform(Prng *prng) { /* [0, 1) */
-    return (double)(prng_next(prng) >> 11) * TWO_POW_MINUS_53;
+static double uniform(Stream *stream) { /* [0, 1) */
+    return (double)(stream_next(stream) >> 11) * TWO_POW_MINUS_53;
 }
 
-static double uniform_open_zero(Prng *prng) { /* (0, 1] */
-    return (double)((prng_next(prng) >> 11) + 1) * TWO_POW_MINUS_53;
+static double uniform_open_zero(Stream *stream) { /* (0, 1] */
+    return (double)((stream_next(stream) >> 11) + 1) * TWO_POW_MINUS_53;
 }
 
 void ziggurat_init(ZigguratTables *t) {
@@ -91,9 +92,9 @@ void ziggurat_init(ZigguratTables *t) {
 }
 
 /* Standard normal sample: layer from bits 0-7, sign from bit 8, abscissa from bits 11-63. */
-static double standard_normal(Prng *prng, const ZigguratTables *t) {
+static double standard_normal(Stream *stream, const ZigguratTables *t) {
     for (;;) {
-        const uint64_t bits = prng_next(prng);
+        const uint64_t bits = stream_next(stream);
         const unsigned layer = (unsigned)(bits & (ZIGGURAT_LAYERS - 1));
         const double sign = ((bits >> 8) & 1u) ? -1.0 : 1.0;
         const uint64_t mantissa = bits >> 11;
@@ -102,15 +103,22 @@ static double standard_normal(Prng *prng, const ZigguratTables *t) {
         if (layer == 0) { /* tail beyond R, Marsaglia (1964) */
             double tail, height;
             do {
-                tail = -log(uniform_open_zero(prng)) / ZIGGURAT_R;
-                height = -log(uniform_open_zero(prng));
+                tail = -log(uniform_open_zero(stream)) / ZIGGURAT_R;
+                height = -log(uniform_open_zero(stream));
             } while (2.0 * height < tail * tail);
             return sign * (ZIGGURAT_R + tail);
         }
         const double y = t->density[layer] +
-                         uniform(prng) * (t->density[layer + 1] - t->density[layer]);
+                         uniform(stream) * (t->density[layer + 1] - t->density[layer]);
         if (y < exp(-0.5 * x * x)) return sign * x; /* wedge: under the density */
     }
+}
+
+/* The standard normal sample of (index, channel). */
+static double noise_sample(const Noise *noise, uint64_t index, unsigned int channel,
+                           const ZigguratTables *tables) {
+    Stream stream = noise_stream(noise, index, channel);
+    return standard_normal(&stream, tables);
 }
 
 /* ------------------------------------------------------------------ small helpers */
@@ -304,14 +312,18 @@ static void sub_step(ModelData *m, const ZigguratTables *tables, const Reciproca
     st->steering = u1.steering;
     st->speed = u1.speed;
 
-    if (v->noise_enabled) { /* Wiener increments: std * sqrt(h) * N(0, 1) */
+    if (v->noise_enabled) { /* Wiener increments std * sqrt(h) * N(0, 1), keyed to sub-step k */
         const double root_h = decay->root_h;
-        st->x += v->process_noise_xy * root_h * standard_normal(&m->prng, tables);
-        st->y += v->process_noise_xy * root_h * standard_normal(&m->prng, tables);
-        st->yaw += v->process_noise_yaw * root_h * standard_normal(&m->prng, tables);
-        st->speed += v->process_noise_speed * root_h * standard_normal(&m->prng, tables);
+        const uint64_t k = m->noise.substep;
+        st->x += v->process_noise_xy * root_h * noise_sample(&m->noise, k, CHANNEL_X, tables);
+        st->y += v->process_noise_xy * root_h * noise_sample(&m->noise, k, CHANNEL_Y, tables);
+        st->yaw +=
+            v->process_noise_yaw * root_h * noise_sample(&m->noise, k, CHANNEL_YAW, tables);
+        st->speed +=
+            v->process_noise_speed * root_h * noise_sample(&m->noise, k, CHANNEL_SPEED, tables);
         st->speed = clip(st->speed, v->speed_min, v->speed_max);
     }
+    m->noise.substep += 1;
     trig->tan_steering = u1.tan_steering;
     rotate(c0, sn0, st->yaw - s0.yaw, &trig->cos_yaw, &trig->sin_yaw);
 }
@@ -345,11 +357,17 @@ static void update_outputs(ModelData *m, const ZigguratTables *tables) {
         v->yaw_rate = v->yaw_rate_true;
         return;
     }
-    v->x = st->x + v->noise_x * standard_normal(&m->prng, tables);
-    v->y = st->y + v->noise_y * standard_normal(&m->prng, tables);
-    v->yaw = wrap_angle(st->yaw + v->noise_yaw * standard_normal(&m->prng, tables));
-    v->speed = st->speed + v->noise_speed * standard_normal(&m->prng, tables);
-    v->yaw_rate = v->yaw_rate_true + v->noise_yaw_rate * standard_normal(&m->prng, tables);
+    /* keyed to the number of sub-steps so far: the same sample at the same time whatever
+     * the communication step */
+    const Noise *noise = &m->noise;
+    const uint64_t k = noise->substep;
+    v->x = st->x + v->noise_x * noise_sample(noise, k, CHANNEL_SENSOR_X, tables);
+    v->y = st->y + v->noise_y * noise_sample(noise, k, CHANNEL_SENSOR_Y, tables);
+    v->yaw =
+        wrap_angle(st->yaw + v->noise_yaw * noise_sample(noise, k, CHANNEL_SENSOR_YAW, tables));
+    v->speed = st->speed + v->noise_speed * noise_sample(noise, k, CHANNEL_SENSOR_SPEED, tables);
+    v->yaw_rate = v->yaw_rate_true +
+                  v->noise_yaw_rate * noise_sample(noise, k, CHANNEL_SENSOR_YAW_RATE, tables);
 }
 
 static Targets targets_of(const Variables *v) {
@@ -470,7 +488,8 @@ bool model_initialize(ModelData *m, const ZigguratTables *tables, char *error, s
     st->yaw_rate = v->speed0 * tan(v->steering0) / v->wheelbase;
     st->lateral_velocity_cog = v->cog_to_rear * st->yaw_rate;
     v->accel = v->tau_speed > 0.0 ? filter_acceleration(v, st->speed) : 0.0;
-    prng_seed(&m->prng, v->seed);
+    m->noise.key = noise_key(v->seed);
+    m->noise.substep = 0;
     update_outputs(m, tables);
     return true;
 }
@@ -485,7 +504,7 @@ bool model_do_step(ModelData *m, const ZigguratTables *tables, double step_size,
              v->speed_cmd);
 
     const PlantState before = m->state;
-    const Prng prng_before = m->prng;
+    const Noise noise_before = m->noise;
     const Targets target = targets_of(v);
     const double dt = v->integration_step;
     double whole = floor(step_size / dt + SUBSTEP_ROUNDING);
@@ -520,7 +539,7 @@ bool model_do_step(ModelData *m, const ZigguratTables *tables, double step_size,
     if (!isfinite(st->x) || !isfinite(st->y) || !isfinite(st->yaw) || !isfinite(st->speed) ||
         !isfinite(st->steering) || !isfinite(st->lateral_velocity_cog) || !isfinite(st->yaw_rate)) {
         m->state = before;
-        m->prng = prng_before;
+        m->noise = noise_before;
         FAIL("the plant state became non-finite; step rejected");
     }
     v->accel = v->tau_speed > 0.0 ? filter_acceleration(v, st->speed)

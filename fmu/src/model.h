@@ -40,17 +40,23 @@ typedef struct {
     double x, y, yaw, speed, steering, lateral_velocity_cog, yaw_rate;
 } PlantState;
 
-/* xoshiro256** state (Blackman & Vigna), seeded through splitmix64. */
+/* Counter-based noise: the seed's key and the number of sub-steps taken (the sample index). */
 typedef struct {
-    uint64_t s[4];
-} Prng;
+    uint64_t key;
+    uint64_t substep;
+} Noise;
+
+/* A splitmix64 stream: the bits of one normal sample (model.c). */
+typedef struct {
+    uint64_t state;
+} Stream;
 
 /* Everything an FMU state snapshot has to restore. */
 typedef struct {
     double time;
     Variables var;
     PlantState state;
-    Prng prng;
+    Noise noise;
 } ModelData;
 
 /* Ziggurat tables (Marsaglia & Tsang 2000), constant per instance. */
