@@ -31,6 +31,14 @@ class ParameterRule:
     min: float | None
     max: float | None
     positive: bool = False
+    lower_text: str = ""
+    upper_text: str = ""
+
+    def lower_bound_text(self) -> str:
+        return self.lower_text or (f">= {self.min:g}" if self.min is not None else "")
+
+    def upper_bound_text(self) -> str:
+        return self.upper_text or (f"<= {self.max:g}" if self.max is not None else "")
 
 
 def scenario_rules() -> ScenarioRules:
@@ -38,8 +46,14 @@ def scenario_rules() -> ScenarioRules:
     parameters = {}
     for name in PARAMETERS:
         v = BY_NAME[name]
-        low = 0 if name in NON_NEGATIVE_INTEGERS and v.min is None else v.min
-        parameters[name] = ParameterRule(v.kind, v.unit, low, v.max, name in POSITIVE_PARAMETERS)
+        if name in NON_NEGATIVE_INTEGERS and v.min is None:
+            parameters[name] = ParameterRule(v.kind, v.unit, 0, v.max)
+            continue
+        parameters[name] = ParameterRule(
+            v.kind, v.unit, v.min, v.max, name in POSITIVE_PARAMETERS,
+            v.lower_bound_text() if v.min is not None else "",
+            v.upper_bound_text() if v.max is not None else "",
+        )  # fmt: skip
     return ScenarioRules(
         plant_parameters=parameters,
         laws={

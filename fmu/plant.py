@@ -62,7 +62,7 @@ def _checked_parameters(
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(f"plant parameter {name!r} must be a number, got {value!r}")
             checked[name] = float(value)  # NaN/inf go on: the FMU rejects them with its reason
-        elif kind == "Integer":
+        elif kind in ("Integer", "Enumeration"):
             if isinstance(value, bool) or not isinstance(value, int | float) or not (
                 math.isfinite(value) and int(value) == value
             ):
@@ -219,6 +219,8 @@ class Plant:
                 setter = slave.setReal if self.fmi_version == 2 else slave.setFloat64
             elif kind == "Integer":
                 setter = slave.setInteger if self.fmi_version == 2 else slave.setInt32
+            elif kind == "Enumeration":  # FMI 3.0 accesses enumerations as Int64
+                setter = slave.setInteger if self.fmi_version == 2 else slave.setInt64
             else:
                 setter = slave.setBoolean
             self._guarded(lambda s=setter, r=vr, v=value: s(r, [v]), f"setting {name}")

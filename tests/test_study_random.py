@@ -26,7 +26,7 @@ def test_random_paths_respect_their_bounds(seed: int) -> None:
     assert bounds.min_speed - 1e-9 <= reference.speed.max() <= bounds.max_speed + 1e-9
     assert bounds.duration <= reference.duration <= 2.0 * bounds.duration
     assert reference.speed[0] == 0.0 and reference.speed[-1] <= 1.5 * scenario.ts  # to rest
-    assert scenario.plant["seed"] == seed and scenario.plant["model"] == 0
+    assert scenario.plant["seed"] == seed and scenario.plant["vehicle_model"] == 0
 
 
 def test_random_names_are_deterministic_and_bounds_apply() -> None:
@@ -103,5 +103,5 @@ def test_command_delay_noise_and_scale_change_the_run() -> None:
     assert math.isclose(row["ref_max_speed"], 3.0)
     with pytest.raises(CanloopError, match="command_delay"):
         RunSpec("paper", "smc", command_delay=-1)
-    bad = evaluate(RunSpec("paper", "smc", plant_scale={"model": 2.0}))
+    bad = evaluate(RunSpec("paper", "smc", plant_scale={"vehicle_model": 2.0}))
     assert bad.status == "error" and "not a real FMU parameter" in (bad.error or "")

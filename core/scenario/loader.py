@@ -39,11 +39,19 @@ DERIVED_PLANT_PARAMETERS: tuple[str, ...] = ("x0", "y0", "yaw0", "speed0")
 class ParameterSpec(Protocol):
     """What the loader checks of one plant parameter (``fmu.variables.Variable`` is one)."""
 
-    kind: str  # "Real", "Integer" or "Boolean"
+    kind: str  # "Real", "Integer", "Enumeration" or "Boolean"
     unit: str
     min: float | None
     max: float | None
     # optional ``positive: bool``: the value must be > 0 (a min of 0 excluded)
+
+    def lower_bound_text(self) -> str:
+        """The lower bound as the plant states it, e.g. '>= 0' or '> 0' (exclusive)."""
+        ...
+
+    def upper_bound_text(self) -> str:
+        """The upper bound as the plant states it, e.g. '<= 25' or '< pi/2' (exclusive)."""
+        ...
 
 
 #: Range of an FMI Integer (a C int32): a larger value would wrap silently in the plant.
@@ -304,7 +312,7 @@ class _Parser:
                 continue
             number: float | int
             unit = f" {variable.unit}" if variable.unit else ""
-            if variable.kind == "Integer":
+            if variable.kind in ("Integer", "Enumeration"):
                 number = self.integer(item, key)
                 low, high = INT32_RANGE
                 low = low if variable.min is None else max(low, math.ceil(variable.min))
@@ -318,9 +326,9 @@ class _Parser:
             if getattr(variable, "positive", False) and number <= 0:
                 raise self.fail(key, f"must be > 0{unit}, got {item}")
             if variable.min is not None and number < variable.min:
-                raise self.fail(key, f"must be >= {variable.min:g}{unit}, got {item}")
+                raise self.fail(key, f"must be {variable.lower_bound_text()}{unit}, got {item}")
             if variable.max is not None and number > variable.max:
-                raise self.fail(key, f"must be <= {variable.max:g}{unit}, got {item}")
+                raise self.fail(key, f"must be {variable.upper_bound_text()}{unit}, got {item}")
             parameters[name] = number
         return parameters
 

@@ -2,16 +2,25 @@
 #ifndef CONFIG_H
 #define CONFIG_H
 
+#include "token.h"     /* generated per FMU: INSTANTIATION_TOKEN */
 #include "variables.h"
 
 #define MODEL_IDENTIFIER VehiclePlant
 
-/* Plant model variants (parameter "model"). */
+/* Plant model variants (parameter "vehicle_model", enumeration type VehicleModel). */
 #define MODEL_KINEMATIC 0
 #define MODEL_DYNAMIC 1
 
 /* Layers of the Ziggurat normal sampler (a power of two, the low bits of a draw pick one). */
 #define ZIGGURAT_LAYERS 256
+
+/* Noise channels of the counter-based generator (model.c): process noise, then sensor noise. */
+enum {
+    CHANNEL_X, CHANNEL_Y, CHANNEL_YAW, CHANNEL_SPEED,
+    CHANNEL_SENSOR_X, CHANNEL_SENSOR_Y, CHANNEL_SENSOR_YAW, CHANNEL_SENSOR_SPEED,
+    CHANNEL_SENSOR_YAW_RATE,
+    NOISE_CHANNELS
+};
 
 /* Relative tolerance for a + b == wheelbase in the dynamic model. */
 #define GEOMETRY_RELATIVE_TOLERANCE 1e-6

@@ -10,6 +10,14 @@
 
 #include "model.h"
 
+/* Everything declared here is internal to the shared library: only the FMI API (declared
+ * with FMI2_Export / FMI3_Export in the FMI headers) is exported, with or without
+ * -fvisibility=hidden on the compiler's command line. Windows DLLs export dllexport only. */
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#pragma GCC visibility push(hidden)
+#define INSTANCE_VISIBILITY_PUSHED
+#endif
+
 /* Same numbering as fmi2Status and fmi3Status. */
 typedef enum { STATUS_OK = 0, STATUS_WARNING = 1, STATUS_DISCARD = 2, STATUS_ERROR = 3, STATUS_FATAL = 4 } Status;
 
@@ -64,6 +72,11 @@ Status instance_set_real(Instance *instance, const unsigned int vr[], size_t n, 
 Status instance_get_integer(Instance *instance, const unsigned int vr[], size_t n, int32_t value[]);
 Status instance_set_integer(Instance *instance, const unsigned int vr[], size_t n,
                             const int32_t value[]);
+/* Enumerations: FMI 3.0 Int64 access; FMI 2.0 converts from its Integer type. */
+Status instance_get_enumeration(Instance *instance, const unsigned int vr[], size_t n,
+                                int64_t value[]);
+Status instance_set_enumeration(Instance *instance, const unsigned int vr[], size_t n,
+                                const int64_t value[]);
 /* Booleans as 0/1 in the importer's integer type are converted by the adapters. */
 Status instance_get_boolean(Instance *instance, unsigned int vr, bool *value);
 Status instance_set_boolean(Instance *instance, unsigned int vr, bool value);
@@ -77,5 +90,9 @@ Status instance_serialize(Instance *instance, const void *state, char *buffer, s
 Status instance_deserialize(Instance *instance, const char *buffer, size_t size, void **state);
 
 Status instance_not_supported(const Instance *instance, const char *function);
+
+#if defined(INSTANCE_VISIBILITY_PUSHED)
+#pragma GCC visibility pop
+#endif
 
 #endif /* INSTANCE_H */

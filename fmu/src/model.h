@@ -9,6 +9,14 @@
 
 #include "config.h"
 
+/* Everything declared here is internal to the shared library: only the FMI API (declared
+ * with FMI2_Export / FMI3_Export in the FMI headers) is exported, with or without
+ * -fvisibility=hidden on the compiler's command line. Windows DLLs export dllexport only. */
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#pragma GCC visibility push(hidden)
+#define MODEL_VISIBILITY_PUSHED
+#endif
+
 /* All FMI variables by name, generated from fmu/variables.py (see variables.h). */
 typedef struct {
 #define X(name, start) double name;
@@ -18,6 +26,7 @@ typedef struct {
 #undef X
 #define X(name, start) int32_t name;
     INTEGER_PARAMETERS(X)
+    ENUMERATION_PARAMETERS(X) /* FMI 2.0 Integer, FMI 3.0 Int64 access; values fit int32 */
 #undef X
 #define X(name, start) bool name;
     BOOLEAN_PARAMETERS(X)
@@ -31,17 +40,23 @@ typedef struct {
     double x, y, yaw, speed, steering, lateral_velocity_cog, yaw_rate;
 } PlantState;
 
-/* xoshiro256** state (Blackman & Vigna), seeded through splitmix64. */
+/* Counter-based noise: the seed's key and the number of sub-steps taken (the sample index). */
 typedef struct {
-    uint64_t s[4];
-} Prng;
+    uint64_t key;
+    uint64_t substep;
+} Noise;
+
+/* A splitmix64 stream: the bits of one normal sample (model.c). */
+typedef struct {
+    uint64_t state;
+} Stream;
 
 /* Everything an FMU state snapshot has to restore. */
 typedef struct {
     double time;
     Variables var;
     PlantState state;
-    Prng prng;
+    Noise noise;
 } ModelData;
 
 /* Ziggurat tables (Marsaglia & Tsang 2000), constant per instance. */
@@ -76,13 +91,20 @@ bool model_do_step(ModelData *m, const ZigguratTables *tables, double step_size,
 VariableRole model_real_role(unsigned int vr);
 VariableRole model_integer_role(unsigned int vr);
 VariableRole model_boolean_role(unsigned int vr);
+VariableRole model_enumeration_role(unsigned int vr);
 const char *model_variable_name(unsigned int vr);
 
 bool model_get_real(const ModelData *m, unsigned int vr, double *value);
 bool model_set_real(ModelData *m, unsigned int vr, double value);
 bool model_get_integer(const ModelData *m, unsigned int vr, int32_t *value);
 bool model_set_integer(ModelData *m, unsigned int vr, int32_t value);
+bool model_get_enumeration(const ModelData *m, unsigned int vr, int64_t *value);
+bool model_set_enumeration(ModelData *m, unsigned int vr, int64_t value);
 bool model_get_boolean(const ModelData *m, unsigned int vr, bool *value);
 bool model_set_boolean(ModelData *m, unsigned int vr, bool value);
+
+#if defined(MODEL_VISIBILITY_PUSHED)
+#pragma GCC visibility pop
+#endif
 
 #endif /* MODEL_H */
