@@ -44,6 +44,7 @@ from canloop.sim import (
     recorded_columns,
     resolve_controller,
     sample_count,
+    solver_meta,
     wheelbase_of,
 )
 from core.errors import CanloopError
@@ -277,7 +278,7 @@ def run_bench(
         plant_parameters=params, quantized=True, columns=columns,
         metrics=compute_metrics(columns, ts), completed=completed,
         meta={"samples_planned": n, "ts": ts, "fmi_version": fmi_version, "transport": "can",
-              "mode": bench.mode},
+              "mode": bench.mode, **(solver_meta(controller) if node is not None else {})},
     )  # fmt: skip
     result = BenchResult(
         run=run, log_path=bench.log_path, frames_logged=recorder.frames, interface=interface,

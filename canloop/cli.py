@@ -28,8 +28,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
     try:
+        args = parser.parse_args(argv)  # --law resolves plug-ins while parsing
         return int(args.func(args) or 0)
     except CanloopError as error:
         lines = str(error).strip().splitlines() or [type(error).__name__]

@@ -17,7 +17,7 @@ def scenario_rules() -> ScenarioRules:
         plant_parameters={name: BY_NAME[name] for name in PARAMETERS},
         laws={
             law: LawSpec(gains=tuple(default_gains(law)), options=default_options(law))
-            for law in LAWS
+            for law in LAWS  # the bundled laws and every plug-in registered so far
         },
     )
 

@@ -60,12 +60,21 @@ def resolve_controller(
     params: Mapping[str, float | int | bool],
 ) -> tuple[Controller, dict[str, float], dict[str, object]]:
     """The controller of a run: scenario gains/options, then overrides; the plant's wheelbase."""
+    from canloop.laws import resolve_law
+
+    resolve_law(law)  # bundled, entry point or package.module:Class (CanloopError if none)
     merged_gains = {**scenario.gains.get(law, {}), **(gains or {})}
     merged_options = {**scenario.controller_options.get(law, {}), **(options or {})}
     controller = make_controller(
         law, wheelbase=wheelbase_of(params), gains=merged_gains, options=merged_options
     )
     return controller, merged_gains, merged_options
+
+
+def solver_meta(controller: Controller) -> dict[str, object]:
+    """``{"solver": {...}}`` for a law that reports solve times (the MPC), else ``{}``."""
+    stats = getattr(controller, "solver_stats", None)
+    return {"solver": stats()} if callable(stats) else {}
 
 
 def run_closed_loop(
@@ -111,7 +120,8 @@ def run_closed_loop(
         columns=columns,
         metrics=compute_metrics(columns, ts),
         completed=completed,
-        meta={"samples_planned": n, "ts": ts, "fmi_version": fmi_version},
+        meta={"samples_planned": n, "ts": ts, "fmi_version": fmi_version,
+              **solver_meta(controller)},
     )
     raise_if_failed(failure, result, result.meta, log.rows)
     return result

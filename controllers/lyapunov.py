@@ -9,6 +9,16 @@ gives V' = -k1 k2 xe^2 - k3 theta_e^2 <= 0 exactly when the errors are taken in 
 frame (corrected eq. 5) -- the default here. The paper states the errors of eq. 3 (reference
 frame); option error_frame="reference" reproduces that, where V' has a sign-indefinite residual.
 The speed command is clipped to [speed_min, speed_max] (status bit3).
+
+Speed scheduling (option schedule="speed"; default "none" = the paper's fixed gains): on a
+straight, linearised, the lateral loop of eq. 8 is ye'' + k3 ye' + k2 v^2 ye = 0, i.e.
+natural frequency wn = sqrt(k2) v and damping zeta = k3 / (2 wn). The rule holds wn and zeta
+at the chosen values at every speed:
+
+    k2(v) = wn^2 / v_s^2,   k3 = 2 zeta wn,   v_s = max(|v_d|, schedule_speed_min)
+
+(the gains k2, k3 are then unused; k1 is kept). accel_feedforward = tau_v [s] adds the
+first-order speed lag's inverse to the speed loop: v = v_d cos(theta_e) - k1 xe + tau_v v_d'.
 """
 
 from __future__ import annotations
@@ -16,6 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from controllers.parameters import param
 from controllers.steering import (
     DEFAULT_GUARD_SPEED,
     DEFAULT_STEERING_MAX,
@@ -24,6 +35,7 @@ from controllers.steering import (
 from controllers.validation import (
     check_choice,
     check_finite,
+    check_non_negative,
     check_outputs_finite,
     check_positive,
     check_step_inputs,
@@ -40,15 +52,16 @@ SPEED_MIN = 0.0  # [m/s]
 SPEED_MAX = 25.0  # CVC car top speed [m/s]
 ERROR_FRAMES = ("real", "reference")
 STEERING_SPEEDS = ("measured", "command")
+SCHEDULES = ("none", "speed")
 
 
 @dataclass(frozen=True, slots=True)
 class LyapunovGains:
     """k1 [1/s], k2 [1/m^2], k3 [1/s] of eq. 8; all must be > 0."""
 
-    k1: float = K1
-    k2: float = K2
-    k3: float = K3
+    k1: float = param(K1, "1/s", "longitudinal error gain")
+    k2: float = param(K2, "1/m^2", "lateral error gain (unused with schedule=speed)")
+    k3: float = param(K3, "1/s", "heading error gain (unused with schedule=speed)")
 
     def __post_init__(self) -> None:
         for name in ("k1", "k2", "k3"):
@@ -63,16 +76,28 @@ class LyapunovOptions:
     steering_speed: speed used in phi = atan(l w / v): "measured" (eq. 25's v_r) | "command".
     """
 
-    error_frame: str = "real"
-    steering_max: float = DEFAULT_STEERING_MAX
-    guard_speed: float = DEFAULT_GUARD_SPEED
-    speed_min: float = SPEED_MIN
-    speed_max: float = SPEED_MAX
-    steering_speed: str = "measured"
+    error_frame: str = param("real", "", "frame of the errors", ERROR_FRAMES)
+    steering_max: float = param(DEFAULT_STEERING_MAX, "rad", "steering limit")
+    guard_speed: float = param(DEFAULT_GUARD_SPEED, "m/s", "low-speed guard of eq. 25")
+    speed_min: float = param(SPEED_MIN, "m/s", "speed command lower limit")
+    speed_max: float = param(SPEED_MAX, "m/s", "speed command upper limit")
+    steering_speed: str = param("measured", "", "speed used in eq. 25", STEERING_SPEEDS)
+    schedule: str = param("none", "", "gain schedule on v_d (none = the paper's law)", SCHEDULES)
+    natural_frequency: float = param(2.5, "rad/s", "schedule=speed: lateral-loop wn")
+    damping: float = param(0.9, "", "schedule=speed: lateral-loop damping zeta")
+    schedule_speed_min: float = param(1.0, "m/s", "schedule=speed: v_s floor")
+    accel_feedforward: float = param(0.0, "s", "speed-loop feed-forward tau_v v_d' (0 = off)")
 
     def __post_init__(self) -> None:
         check_choice("option error_frame", self.error_frame, ERROR_FRAMES)
         check_choice("option steering_speed", self.steering_speed, STEERING_SPEEDS)
+        check_choice("option schedule", self.schedule, SCHEDULES)
+        for name in ("natural_frequency", "damping", "schedule_speed_min"):
+            object.__setattr__(self, name, check_positive(f"option {name}", getattr(self, name)))
+        object.__setattr__(
+            self, "accel_feedforward",
+            check_non_negative("option accel_feedforward", self.accel_feedforward),
+        )  # fmt: skip
         for name in ("steering_max", "guard_speed"):
             object.__setattr__(self, name, check_positive(f"option {name}", getattr(self, name)))
         for name in ("speed_min", "speed_max"):
@@ -88,6 +113,15 @@ def sinc(angle: float) -> float:
     if abs(angle) < 1e-4:
         return 1.0 - angle * angle / 6.0
     return math.sin(angle) / angle
+
+
+def scheduled_gains(gains: LyapunovGains, options: LyapunovOptions, v_d: float) -> LyapunovGains:
+    """The gains of one step: as given (schedule none) or from the wn/zeta rule on v_d."""
+    if options.schedule == "none":
+        return gains
+    v_s = max(abs(v_d), options.schedule_speed_min)
+    wn = options.natural_frequency
+    return LyapunovGains(gains.k1, wn * wn / (v_s * v_s), 2.0 * options.damping * wn)
 
 
 def lyapunov_law(
@@ -135,7 +169,10 @@ class LyapunovController:
         check_step_inputs(measurement, reference, dt)
         options = self.options
         error = self._errors_of(measurement, reference)
-        v, omega = lyapunov_law(error, reference.speed, reference.yaw_rate, self.gains)
+        gains = scheduled_gains(self.gains, options, reference.speed)
+        v, omega = lyapunov_law(error, reference.speed, reference.yaw_rate, gains)
+        if options.accel_feedforward > 0.0:
+            v += options.accel_feedforward * reference.accel
 
         status = ControllerStatus.OK
         speed_cmd = min(max(v, options.speed_min), options.speed_max)

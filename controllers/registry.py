@@ -5,49 +5,145 @@
     controller.internals    # xe, ye, theta_e, s1, s2, omega_cmd, v_cmd, status (floats)
 
 status holds the int bit field of core.status.ControllerStatus as a float.
+
+A law is a :class:`LawInfo`: its class (constructed as ``cls(wheelbase, gains, options)``),
+its gains and options dataclasses, and optionally a preset of options (``lyapunov-scheduled``
+is ``lyapunov`` with the speed schedule on). The bundled laws are registered here; plug-ins
+(docs/controllers.md) are registered by the application with :func:`register_law`.
+
+Every law also takes the wrapper options of :mod:`controllers.lag_compensation`
+(``lag_compensation``, ``lag_tau``, ``lag_delay``), handled here.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
+from controllers.lag_compensation import LagCompensated, LagCompensationOptions
+from controllers.lqr import LqrController
 from controllers.lyapunov import LyapunovController, LyapunovGains, LyapunovOptions
+from controllers.mpc import MpcController
+from controllers.parameters import describe
+from controllers.pure_pursuit import PurePursuitController
 from controllers.sliding_mode import SlidingModeController, SlidingModeGains, SlidingModeOptions
+from controllers.stanley import StanleyController
+from controllers.validation import checked_controller
 from core.controller import INTERNAL_KEYS, Controller
 
-LAWS: dict[str, type] = {"lyapunov": LyapunovController, "smc": SlidingModeController}
 
-_PARAMETER_TYPES: dict[str, tuple[type, type]] = {
-    "lyapunov": (LyapunovGains, LyapunovOptions),
-    "smc": (SlidingModeGains, SlidingModeOptions),
-}
+@dataclass(frozen=True)
+class LawInfo:
+    """A registered law: name, class, gains/options dataclasses, option preset, summary."""
+
+    name: str
+    cls: type
+    gains_type: type
+    options_type: type
+    preset: Mapping[str, object] = field(default_factory=dict)
+    sliding_surfaces: bool = False
+    plugin: str | None = None
+
+    @property
+    def summary(self) -> str:
+        doc = (self.cls.__doc__ or self.name).strip().splitlines()[0]
+        if self.preset:
+            doc += " -- preset: " + ", ".join(f"{k}={v}" for k, v in self.preset.items())
+        return doc
+
+
+_SCHEDULED_LYAPUNOV = {"schedule": "speed", "accel_feedforward": 0.1,
+                       "lag_compensation": "predict"}  # fmt: skip
+_SCHEDULED_SMC = {"schedule": "speed", "switching": "sat", "boundary_layer": 0.5,
+                  "lag_compensation": "predict"}  # fmt: skip
+
+_REGISTRY: dict[str, LawInfo] = {}
+
+
+def register_law(info: LawInfo) -> LawInfo:
+    """Add a law (a plug-in); its name must not be taken by another class."""
+    existing = _REGISTRY.get(info.name)
+    if existing is not None and (existing.cls is not info.cls or existing.preset != info.preset):
+        raise ValueError(f"law name {info.name!r} is already registered ({existing.cls.__name__})")
+    _REGISTRY[info.name] = info
+    LAWS[info.name] = info.cls
+    return info
+
+
+#: name -> class of every registered law (presets map to their base class).
+LAWS: dict[str, type] = {}
+
+for _info in (
+    LawInfo("lyapunov", LyapunovController, LyapunovGains, LyapunovOptions),
+    LawInfo("smc", SlidingModeController, SlidingModeGains, SlidingModeOptions,
+            sliding_surfaces=True),
+    LawInfo("lyapunov-scheduled", LyapunovController, LyapunovGains, LyapunovOptions,
+            preset=_SCHEDULED_LYAPUNOV),
+    LawInfo("smc-scheduled", SlidingModeController, SlidingModeGains, SlidingModeOptions,
+            preset=_SCHEDULED_SMC, sliding_surfaces=True),
+    *(LawInfo(cls.law, cls, cls.gains_type, cls.options_type)
+      for cls in (PurePursuitController, StanleyController, LqrController, MpcController)),
+):  # fmt: skip
+    register_law(_info)
+
+#: The laws bundled with canloop (plug-ins come after these).
+BUNDLED_LAWS: tuple[str, ...] = tuple(_REGISTRY)
+
+
+def law_info(law: str) -> LawInfo:
+    """The registered law ``law``; ValueError naming the registered ones otherwise."""
+    if law not in _REGISTRY:
+        raise ValueError(f"unknown control law {law!r}; choose one of {', '.join(_REGISTRY)}")
+    return _REGISTRY[law]
 
 
 def _check_law(law: str) -> tuple[type, type]:
-    if law not in LAWS:
-        raise ValueError(f"unknown control law {law!r}; choose one of {', '.join(LAWS)}")
-    return _PARAMETER_TYPES[law]
+    info = law_info(law)
+    return info.gains_type, info.options_type
 
 
 def _build(kind: str, law: str, cls: type, values: Mapping[str, object] | None) -> object:
-    names = [field.name for field in dataclasses.fields(cls)]
+    names = [item.name for item in dataclasses.fields(cls)]
     for name in values or {}:
         if name not in names:
-            raise ValueError(f"unknown {kind} {name!r} for law {law!r}; valid: {', '.join(names)}")
-    return cls(**dict(values or {}))
+            valid = ", ".join(names) or "none"
+            raise ValueError(f"unknown {kind} {name!r} for law {law!r}; valid: {valid}")
+    try:
+        return cls(**dict(values or {}))
+    except TypeError as error:  # a plug-in's dataclass rejecting a value type
+        raise ValueError(f"law {law!r}: bad {kind}s: {error}") from None
 
 
 def default_gains(law: str) -> dict[str, float]:
-    """The paper's gains of a law (Lyapunov: Section IV.A, SMC: Table I)."""
+    """The default gains of a law (Lyapunov: the paper's Section IV.A, SMC: Table I)."""
     gains_type, _ = _check_law(law)
     return dataclasses.asdict(gains_type())
 
 
 def default_options(law: str) -> dict[str, object]:
-    """The default options of a law (see LyapunovOptions / SlidingModeOptions)."""
-    _, options_type = _check_law(law)
-    return dataclasses.asdict(options_type())
+    """The default options of a law (its preset applied), wrapper options included."""
+    info = law_info(law)
+    defaults = {**dataclasses.asdict(info.options_type()),
+                **dataclasses.asdict(LagCompensationOptions())}  # fmt: skip
+    defaults.update(info.preset)
+    return defaults
+
+
+def parameter_table(law: str) -> dict[str, list[dict[str, Any]]]:
+    """Gains and options (wrapper options last) with default, unit, help and choices."""
+    info = law_info(law)
+    options = describe(info.options_type) + describe(LagCompensationOptions)
+    for row in options:
+        if row["name"] in info.preset:
+            row["default"] = info.preset[row["name"]]
+    return {"gains": describe(info.gains_type), "options": options}
+
+
+def has_sliding_surfaces(law: str) -> bool:
+    """True if the law's s1, s2 internals are sliding surfaces (else they are always 0)."""
+    return law in _REGISTRY and _REGISTRY[law].sliding_surfaces
 
 
 def make_controller(
@@ -57,19 +153,37 @@ def make_controller(
     options: Mapping[str, object] | None = None,
 ) -> Controller:
     """Build a controller by law name; unknown or invalid gains/options -> ValueError."""
-    gains_type, options_type = _check_law(law)
-    return LAWS[law](
+    info = law_info(law)
+    merged = {**info.preset, **dict(options or {})}
+    wrapper_names = {item.name for item in dataclasses.fields(LagCompensationOptions)}
+    wrapper = {k: v for k, v in merged.items() if k in wrapper_names}
+    own = {k: v for k, v in merged.items() if k not in wrapper_names}
+    controller = info.cls(
         wheelbase,
-        _build("gain", law, gains_type, gains),
-        _build("option", law, options_type, options),
+        _build("gain", law, info.gains_type, gains),
+        _build("option", law, info.options_type, own),
     )
+    if info.plugin is not None:
+        controller = checked_controller(controller, law)
+    elif info.preset:
+        controller.law = law  # type: ignore[misc]  # instance attribute: the preset's name
+    lag = LagCompensationOptions(**wrapper)
+    if lag.lag_compensation != "none":
+        controller = LagCompensated(controller, wheelbase, lag, law)
+    return controller
 
 
 __all__ = [
+    "BUNDLED_LAWS",
     "INTERNAL_KEYS",
     "LAWS",
     "Controller",
+    "LawInfo",
     "default_gains",
     "default_options",
+    "has_sliding_surfaces",
+    "law_info",
     "make_controller",
+    "parameter_table",
+    "register_law",
 ]

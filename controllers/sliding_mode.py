@@ -21,13 +21,25 @@ v_c = integral of v_c' (eq. 23, forward Euler, clamped to [speed_min, speed_max]
 phi = atan(l omega / v_r) (eq. 25, low-speed guard and clip in steering.py).
 Singular denominators (D, cos(theta_e), v_r cos(theta_e) + k3) are clamped away from zero
 keeping their sign (status bit2); see docs/equations.md.
+
+Speed scheduling (option schedule="speed"; default "none" = Table I's fixed gains). Linearised
+on a straight (ye' = v theta_e), s2 = (v + k3) theta_e + k2 ye, so on s2 = 0 the lateral error
+decays at lambda = k2 v / (v + k3), and with the printed eq. 24 the lateral loop is
+(s + P2)(s + lambda) only if k3 grows with v. The rule holds lambda = surface_rate and the
+ratio c = k3 / v = heading_ratio at every speed:
+
+    k3(v) = c v_s,   k2 = lambda (1 + c),   v_s = max(|v_d|, schedule_speed_min)
+
+(Table I at 3 m/s: c = 0.85, lambda = 1.08 1/s; the gains k2, k3 are then unused.)
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
+from controllers.parameters import param
 from controllers.steering import (
     DEFAULT_GUARD_SPEED,
     DEFAULT_STEERING_MAX,
@@ -66,6 +78,7 @@ DERIVATIONS = ("joint", "sequential")
 EQ24_READINGS = ("reaching_law", "printed")
 SWITCHINGS = ("sign", "sat", "tanh")
 STEERING_SPEEDS = ("measured", "command")
+SCHEDULES = ("none", "speed")
 GAIN_NAMES = ("k1", "k2", "k3", "P1", "Q1", "P2", "Q2")
 
 
@@ -73,13 +86,13 @@ GAIN_NAMES = ("k1", "k2", "k3", "P1", "Q1", "P2", "Q2")
 class SlidingModeGains:
     """Table I: surface gains k1, k2, k3 and reaching-law gains P1, Q1, P2, Q2 (all > 0)."""
 
-    k1: float = K1
-    k2: float = K2
-    k3: float = K3
-    P1: float = P1
-    Q1: float = Q1
-    P2: float = P2
-    Q2: float = Q2
+    k1: float = param(K1, "1/s", "s1 = xe' + k1 xe")
+    k2: float = param(K2, "1/s", "s2 = ye' + k2 ye + k3 theta_e (unused with schedule=speed)")
+    k3: float = param(K3, "m/s", "heading weight of s2 (unused with schedule=speed)")
+    P1: float = param(P1, "m/s^3", "reaching law of s1: on sw(s1)")
+    Q1: float = param(Q1, "1/s", "reaching law of s1: on s1")
+    P2: float = param(P2, "", "reaching law of s2 (printed eq. 24: on s2)")
+    Q2: float = param(Q2, "", "reaching law of s2 (printed eq. 24: on sw(s2))")
 
     def __post_init__(self) -> None:
         for name in GAIN_NAMES:
@@ -96,19 +109,26 @@ class SlidingModeOptions:
     "command" (speed used in eq. 25).
     """
 
-    derivation: str = "sequential"
-    eq24_reading: str = "printed"
-    switching: str = "sign"
-    boundary_layer: float = BOUNDARY_LAYER
-    steering_max: float = DEFAULT_STEERING_MAX
-    guard_speed: float = DEFAULT_GUARD_SPEED
-    speed_min: float = SPEED_MIN
-    speed_max: float = SPEED_MAX
-    denominator_min: float = DENOMINATOR_MIN
-    cos_min: float = COS_MIN
-    steering_speed: str = "measured"
+    derivation: str = param("sequential", "", "solution of eqs. 18-19", DERIVATIONS)
+    eq24_reading: str = param("printed", "", "P2/Q2 placement in eq. 24", EQ24_READINGS)
+    switching: str = param("sign", "", "switching function sw", SWITCHINGS)
+    boundary_layer: float = param(BOUNDARY_LAYER, "m/s", "width w of sat/tanh")
+    steering_max: float = param(DEFAULT_STEERING_MAX, "rad", "steering limit")
+    guard_speed: float = param(DEFAULT_GUARD_SPEED, "m/s", "low-speed guard of eq. 25")
+    speed_min: float = param(SPEED_MIN, "m/s", "v_c lower limit (anti-windup)")
+    speed_max: float = param(SPEED_MAX, "m/s", "v_c upper limit (anti-windup)")
+    denominator_min: float = param(DENOMINATOR_MIN, "m/s", "floor of |D|, |v cos + k3|")
+    cos_min: float = param(COS_MIN, "", "floor of |cos(theta_e)| (sequential)")
+    steering_speed: str = param("measured", "", "speed used in eq. 25", STEERING_SPEEDS)
+    schedule: str = param("none", "", "gain schedule on v_d (none = Table I)", SCHEDULES)
+    surface_rate: float = param(1.08, "1/s", "schedule=speed: lambda on s2 = 0")
+    heading_ratio: float = param(0.85, "", "schedule=speed: c = k3 / v")
+    schedule_speed_min: float = param(1.0, "m/s", "schedule=speed: v_s floor")
 
     def __post_init__(self) -> None:
+        check_choice("option schedule", self.schedule, SCHEDULES)
+        for name in ("surface_rate", "heading_ratio", "schedule_speed_min"):
+            object.__setattr__(self, name, check_positive(f"option {name}", getattr(self, name)))
         check_choice("option derivation", self.derivation, DERIVATIONS)
         check_choice("option eq24_reading", self.eq24_reading, EQ24_READINGS)
         check_choice("option switching", self.switching, SWITCHINGS)
@@ -137,6 +157,17 @@ class SlidingModeOutput:
     s2: float
     rates: ErrorRates
     singularity_guard: bool
+
+
+def scheduled_gains(
+    gains: SlidingModeGains, options: SlidingModeOptions, v_d: float
+) -> SlidingModeGains:
+    """The gains of one step: as given (schedule none) or from the lambda/c rule on v_d."""
+    if options.schedule == "none":
+        return gains
+    v_s = max(abs(v_d), options.schedule_speed_min)
+    c = options.heading_ratio
+    return dataclasses.replace(gains, k2=options.surface_rate * (1.0 + c), k3=c * v_s)
 
 
 def switching_function(s: float, switching: str, boundary_layer: float) -> float:
@@ -252,8 +283,9 @@ class SlidingModeController:
         check_step_inputs(measurement, reference, dt)
         options = self.options
         error = reference_frame_errors(measurement, reference)
+        gains = scheduled_gains(self.gains, options, reference.speed)
         out = sliding_mode_law(
-            error, measurement.speed, measurement.yaw_rate, reference, self.gains, options
+            error, measurement.speed, measurement.yaw_rate, reference, gains, options
         )
 
         status = ControllerStatus.OK

@@ -6,6 +6,9 @@ bit2 SINGULARITY_GUARD   a denominator of the SMC (D, cos(theta_e), v cos(theta_
                          was clamped away from zero
 bit3 SPEED_ANTI_WINDUP   the speed command was clipped to [speed_min, speed_max]; for the SMC
                          the v_c integrator was frozen at that limit (clamping anti-windup)
+bit4, bit5               set by the CAN nodes (inputs stale, plant-side safe stop; codec.py)
+bit6 SOLVER_FALLBACK     an optimisation-based law (MPC) had no solution and sent its
+                         documented safe command
 """
 
 from __future__ import annotations
@@ -21,3 +24,4 @@ class ControllerStatus(IntFlag):
     STEERING_SATURATED = 2
     SINGULARITY_GUARD = 4
     SPEED_ANTI_WINDUP = 8
+    SOLVER_FALLBACK = 64

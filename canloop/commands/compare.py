@@ -17,7 +17,8 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
         description=__doc__,
     )  # fmt: skip
     add_run_arguments(parser)
-    parser.add_argument("--laws", default="lyapunov,smc", help="comma-separated laws")
+    parser.add_argument("--laws", default="lyapunov,smc",
+                        help="comma-separated laws (see `canloop laws`; plug-ins too)")
     parser.add_argument("-o", "--out", type=Path, help="output folder")
     parser.set_defaults(func=_main)
 
@@ -32,6 +33,10 @@ def _main(args: argparse.Namespace) -> int:
     laws = [law.strip() for law in args.laws.split(",") if law.strip()]
     if not laws:
         raise CanloopError("--laws is empty")
+    from canloop.laws import resolve_law
+
+    for law in laws:
+        resolve_law(law)
     scenario = load_scenario(args.scenario)
     out = args.out or default_run_dir(scenario.name, "compare")
     results = {}

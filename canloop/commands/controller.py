@@ -12,6 +12,7 @@ import argparse
 import json
 import time
 
+from canloop.laws import LAW_HELP, law_argument
 from canloop.options import numeric, parse_assignments
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
@@ -20,7 +21,7 @@ from core.interrupts import deferred_interrupts
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("controller", help="controller process on a CAN bus",
                                    description=__doc__)
-    parser.add_argument("--law", choices=("lyapunov", "smc"), default="lyapunov")
+    parser.add_argument("--law", type=law_argument, default="lyapunov", help=LAW_HELP)
     parser.add_argument("--interface", help="python-can interface (default: config)")
     parser.add_argument("--channel", help="channel, e.g. vcan0")
     parser.add_argument("--ts", type=float, default=0.1, help="sample period Ts [s]")

@@ -1,48 +1,62 @@
-"""``canloop laws``: the control laws with their gains and options (names, defaults, choices)
--- what ``--gain NAME=VALUE`` and ``--option NAME=VALUE`` accept."""
+"""``canloop laws``: the control laws with their gains and options (names, defaults, units,
+choices) -- what ``--law``, ``--gain NAME=VALUE``, ``--option NAME=VALUE`` and ``--gains FILE``
+accept. Installed plug-ins (entry-point group ``canloop.laws``) are listed too."""
 
 from __future__ import annotations
 
 import argparse
 import math
 
+from canloop.laws import law_argument
+
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("laws", help="list the control laws, their gains and options",
                                    description=__doc__)
-    parser.add_argument("law", nargs="?", choices=("lyapunov", "smc"), help="one law only")
+    parser.add_argument("law", nargs="?", type=law_argument, help="one law only")
     parser.set_defaults(func=_main)
 
 
 def _format(value: object) -> str:
+    if isinstance(value, bool):
+        return str(value).lower()
     if isinstance(value, float):
         return f"{value:g}"
     return str(value)
 
 
-def _main(args: argparse.Namespace) -> int:
-    from controllers import lyapunov, sliding_mode
-    from controllers.registry import LAWS, default_gains, default_options
+def _line(row: dict[str, object]) -> str:
+    value = row["default"]
+    unit = str(row["unit"] or "")
+    text = f"    {row['name']:<22} {_format(value):<10} {unit:<9}"
+    if row["choices"]:
+        text += f" one of {', '.join(row['choices'])}"  # type: ignore[arg-type]
+    elif unit == "rad" and isinstance(value, float):
+        text += f" (= {math.degrees(value):g} deg)"
+    if row["help"]:
+        text += f"  {row['help']}"
+    return text.rstrip()
 
-    choices = {
-        "lyapunov": {"error_frame": lyapunov.ERROR_FRAMES,
-                     "steering_speed": lyapunov.STEERING_SPEEDS},
-        "smc": {"derivation": sliding_mode.DERIVATIONS,
-                "eq24_reading": sliding_mode.EQ24_READINGS,
-                "switching": sliding_mode.SWITCHINGS,
-                "steering_speed": sliding_mode.STEERING_SPEEDS},
-    }  # fmt: skip
-    for law in [args.law] if args.law else list(LAWS):
-        doc = (LAWS[law].__doc__ or "").strip().splitlines()[0]
-        print(f"{law}: {doc}")
+
+def _main(args: argparse.Namespace) -> int:
+    from canloop.laws import plugin_names, resolve_law
+    from controllers.registry import LAWS, law_info, parameter_table
+
+    names = [args.law] if args.law else list(LAWS)
+    if not args.law:
+        for name in plugin_names():  # installed plug-ins, even if not used yet
+            resolve_law(name)
+            if name not in names:
+                names.append(name)
+    for law in names:
+        info = law_info(law)
+        origin = f" [plug-in {info.plugin}]" if info.plugin else ""
+        print(f"{law}: {info.summary}{origin}")
+        table = parameter_table(law)
         print("  gains (--gain NAME=VALUE, all > 0):")
-        for name, value in default_gains(law).items():
-            print(f"    {name:<16} {_format(value)}")
+        for row in table["gains"]:
+            print(_line(row))
         print("  options (--option NAME=VALUE):")
-        for name, value in default_options(law).items():
-            allowed = choices[law].get(name)
-            extra = f"   one of {', '.join(allowed)}" if allowed else ""
-            if name == "steering_max" and isinstance(value, float):
-                extra = f"   rad (= {math.degrees(value):g} deg)"
-            print(f"    {name:<16} {_format(value)}{extra}")
+        for row in table["options"]:
+            print(_line(row))
     return 0

@@ -18,6 +18,7 @@ import json
 import math
 from pathlib import Path
 
+from canloop.laws import law_argument
 from canloop.options import numeric, parse_assignments
 from core.errors import CanloopError
 from core.interrupts import terminate_as_interrupt
@@ -32,7 +33,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("log", type=Path, help="bus log (.log candump, .blf, .asc, ...)")
     parser.add_argument("--run-json", type=Path,
                         help="the recording's run.json (default: run.json beside the log)")
-    parser.add_argument("--law", choices=("lyapunov", "smc"),
+    parser.add_argument("--law", type=law_argument,
                         help="controller law (default: the recording's)")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE", help="gain override")
     parser.add_argument("--option", action="append", metavar="NAME=VALUE",
@@ -84,6 +85,9 @@ def resolve_config(args: argparse.Namespace, bench_period: float | None) -> tupl
     law = args.law or recorded_law
     if law is None:
         raise CanloopError(f"{args.log}: no run.json beside the log; give --law")
+    from canloop.laws import resolve_law
+
+    resolve_law(law)  # a recorded plug-in law is registered (or named in the error)
     from canloop.sim import wheelbase_of
 
     recorded_wheelbase = wheelbase_of(run.get("plant_parameters") or {})

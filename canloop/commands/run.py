@@ -13,12 +13,13 @@ import sys
 from pathlib import Path
 
 from canloop.commands.sim import add_run_arguments, overrides
+from canloop.laws import LAW_HELP, law_argument
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
 
 
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--law", choices=("lyapunov", "smc"), default="lyapunov")
+    parser.add_argument("--law", type=law_argument, default="lyapunov", help=LAW_HELP)
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     parser.add_argument("--interface", help="python-can interface (default: config or virtual)")
     parser.add_argument("--channel", help="channel, e.g. vcan0 (default: config or private)")

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from canloop.laws import LAW_HELP, law_argument
 from canloop.options import numeric, parse_assignments
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
@@ -46,7 +47,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
         description=__doc__,
     )  # fmt: skip
     add_run_arguments(parser)
-    parser.add_argument("--law", choices=("lyapunov", "smc"), default="lyapunov")
+    parser.add_argument("--law", type=law_argument, default="lyapunov", help=LAW_HELP)
     parser.add_argument(
         "--quantize", action="store_true",
         help="pass measurement, reference and command through the DBC's resolutions",
