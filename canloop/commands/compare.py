@@ -30,6 +30,14 @@ def _main(args: argparse.Namespace) -> int:
     from core.metrics import metrics_markdown, metrics_text
 
     gains, options, plant = overrides(args)
+    file_law = None
+    if args.gains is not None:  # a gains file naming its law applies to that law only
+        from canloop.gains_file import read_gains_file
+        from canloop.options import numeric, parse_assignments
+
+        file_law = read_gains_file(args.gains)[0]
+        cli_gains = numeric(parse_assignments(args.gain, "gain"), "gain")
+        cli_options = parse_assignments(args.option, "option")
     laws = [law.strip() for law in args.laws.split(",") if law.strip()]
     if not laws:
         raise CanloopError("--laws is empty")
@@ -43,8 +51,11 @@ def _main(args: argparse.Namespace) -> int:
     with deferred_interrupts():
         for law in laws:
             try:
+                law_gains, law_options = gains, options
+                if file_law is not None and law != file_law:
+                    law_gains, law_options = cli_gains, cli_options
                 result = run_closed_loop(
-                    scenario, law, gains=gains, options=options, plant_overrides=plant,
+                    scenario, law, gains=law_gains, options=law_options, plant_overrides=plant,
                     fmi_version=args.fmi_version, steps=args.steps,
                 )  # fmt: skip
             except RunAbortedError as aborted:

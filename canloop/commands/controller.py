@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 from canloop.laws import LAW_HELP, law_argument
 from canloop.options import numeric, parse_assignments
@@ -26,6 +27,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--channel", help="channel, e.g. vcan0")
     parser.add_argument("--ts", type=float, default=0.1, help="sample period Ts [s]")
     parser.add_argument("--wheelbase", type=float, default=1.794, help="l [m] for eq. 25")
+    parser.add_argument("--gains", type=Path, metavar="FILE", help="gains TOML (canloop tune)")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE")
     parser.add_argument("--option", action="append", metavar="NAME=VALUE")
     parser.add_argument("--stale-after", type=float,
@@ -41,8 +43,11 @@ def _main(args: argparse.Namespace) -> int:
 
     if args.ts <= 0:
         raise CanloopError("--ts must be positive")
-    gains = numeric(parse_assignments(args.gain, "gain"), "gain")
-    options = parse_assignments(args.option, "option")
+    from canloop.commands.sim import gains_file_overrides
+
+    gains, options = gains_file_overrides(args, args.law)
+    gains.update(numeric(parse_assignments(args.gain, "gain"), "gain"))
+    options.update(parse_assignments(args.option, "option"))
     try:
         controller = make_controller(args.law, wheelbase=args.wheelbase, gains=gains,
                                      options=options)  # fmt: skip

@@ -35,6 +35,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="the recording's run.json (default: run.json beside the log)")
     parser.add_argument("--law", type=law_argument,
                         help="controller law (default: the recording's)")
+    parser.add_argument("--gains", type=Path, metavar="FILE", help="gains TOML (canloop tune)")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE", help="gain override")
     parser.add_argument("--option", action="append", metavar="NAME=VALUE",
                         help="controller option override")
@@ -96,6 +97,11 @@ def resolve_config(args: argparse.Namespace, bench_period: float | None) -> tupl
     recorded_options = _table(run, "controller_options", path)
     gains = dict(recorded_gains) if same_law else {}
     options = dict(recorded_options) if same_law else {}
+    from canloop.commands.sim import gains_file_overrides
+
+    file_gains, file_options = gains_file_overrides(args, law)
+    gains.update(file_gains)
+    options.update(file_options)
     gains.update(numeric(parse_assignments(args.gain, "gain"), "gain"))
     options.update(parse_assignments(args.option, "option"))
     wheelbase = recorded_wheelbase if args.wheelbase is None else args.wheelbase

@@ -16,6 +16,8 @@ from core.metrics import metrics_text
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``sim``, ``compare`` and ``run``."""
     parser.add_argument("--scenario", required=True, help="bundled scenario name or TOML path")
+    parser.add_argument("--gains", type=Path, metavar="FILE",
+                        help="gains TOML (`canloop tune` writes one); --gain/--option win")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE", help="gain override")
     parser.add_argument(
         "--option", action="append", metavar="NAME=VALUE", help="controller option override"
@@ -31,14 +33,25 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def overrides(args: argparse.Namespace) -> tuple[dict, dict, dict]:
-    gains = numeric(parse_assignments(args.gain, "gain"), "gain")
-    options = parse_assignments(args.option, "option")
+    gains, options = gains_file_overrides(args, getattr(args, "law", None))
+    gains.update(numeric(parse_assignments(args.gain, "gain"), "gain"))
+    options.update(parse_assignments(args.option, "option"))
     plant = parse_assignments(args.plant_set, "plant parameter")
     if args.seed is not None:
         plant["seed"] = args.seed
     if args.steps is not None and args.steps <= 0:
         raise CanloopError("--steps must be positive")
     return gains, options, plant
+
+
+def gains_file_overrides(args: argparse.Namespace, law: str | None) -> tuple[dict, dict]:
+    """(gains, options) of ``--gains FILE`` (empty without one), checked against ``law``."""
+    if getattr(args, "gains", None) is None:
+        return {}, {}
+    from canloop.gains_file import read_gains_file
+
+    _, gains, options = read_gains_file(args.gains, law)
+    return gains, options
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
