@@ -67,13 +67,17 @@ def _surfaces(runs: Mapping[str, Columns], title: str) -> plt.Figure:
 
 
 def plot_runs(runs: Mapping[str, Columns], out_dir: Path, title: str) -> list[Path]:
-    """Write ``results.png`` (Fig. 10/11 layout) and ``sliding_surfaces.png`` (Fig. 12)."""
+    """Write ``results.png`` (Fig. 10/11 layout) and, if any of the runs' laws (the keys) has
+    sliding surfaces, ``sliding_surfaces.png`` (Fig. 12) of those runs only."""
+    from controllers.registry import has_sliding_surfaces
+
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    for name, fig in (
-        ("results.png", _panels(runs, title)),
-        ("sliding_surfaces.png", _surfaces(runs, title)),
-    ):
+    figures = [("results.png", _panels(runs, title))]
+    with_surfaces = {name: c for name, c in runs.items() if has_sliding_surfaces(name)}
+    if with_surfaces:
+        figures.append(("sliding_surfaces.png", _surfaces(with_surfaces, title)))
+    for name, fig in figures:
         path = out_dir / name
         fig.savefig(path, dpi=110)
         plt.close(fig)

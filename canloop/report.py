@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import platform
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 from canloop import __version__
@@ -11,6 +12,7 @@ from canloop.sim import RunResult
 from core.errors import CanloopError
 from core.metrics import metrics_markdown
 from core.runlog import write_json, write_signals
+from core.scenario import Scenario
 
 
 def default_run_dir(scenario: str, law: str, root: Path = Path("runs")) -> Path:
@@ -21,6 +23,26 @@ def default_run_dir(scenario: str, law: str, root: Path = Path("runs")) -> Path:
         i += 1
         path = base.with_name(f"{base.name}-{i}")
     return path
+
+
+def reference_meta(scenario: Scenario) -> dict[str, object]:
+    """run.json entries of a file reference: its kinematic-consistency check and derivation."""
+    report = scenario.reference_consistency()
+    if report is None:
+        return {}
+    return {"reference_consistency": {**asdict(report), "consistent": report.consistent},
+            "reference_derive": getattr(scenario.reference, "derive", "file")}  # fmt: skip
+
+
+def reference_note(scenario: Scenario) -> str | None:
+    """A one-line note for stderr when a file reference fails the consistency check."""
+    report = scenario.reference_consistency()
+    if report is None or report.consistent:
+        return None
+    derive = getattr(scenario.reference, "derive", "file")
+    action = ("v, theta, omega re-derived from x, y (derive = \"xy\")" if derive == "xy"
+              else "used as it is (derive = \"xy\" re-derives v, theta, omega from x, y)")
+    return f"canloop: note: {scenario.name}: file {report.summary()}; {action}"
 
 
 def write_run(folder: Path, result: RunResult, plots: bool = True) -> Path:
@@ -48,6 +70,7 @@ def write_run(folder: Path, result: RunResult, plots: bool = True) -> Path:
             "plant_parameters": result.plant_parameters,
             "quantized": result.quantized,
             "completed": result.completed,
+            **reference_meta(scenario),
             **result.meta,
         },
     )

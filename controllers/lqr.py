@@ -14,8 +14,9 @@ phi_ff = atan(l kappa), the factor 1 + (l kappa)^2 of d tan(phi) neglected):
 discretised exactly (zero-order hold) at the sample time Ts: x+ = A_d(v) x + B_d(v) u, and
 u = -K(v) x with K(v) = (R + B_d' P B_d)^-1 B_d' P A_d, P the solution of the discrete
 algebraic Riccati equation (scipy.linalg.solve_discrete_are) for Q = diag(q_lateral,
-q_heading, q_steering), R = r_steering. K is computed on a speed grid (0.5 m/s steps up to
-schedule_speed_max) once per Ts and interpolated linearly in the measured speed.
+q_heading, q_steering), R = r_steering. K is computed on a speed grid (0.5 m/s steps from
+schedule_speed_min to schedule_speed_max; each node once, when first used) and interpolated
+linearly in the measured speed.
 phi_ff' = l kappa' / (1 + (l kappa)^2), kappa' = (omega_d' v_d - omega_d v_d') / v_d^2, feeds
 the lag forward (option feedforward_lead). Speed: the shared baseline loop (common.py).
 """
@@ -141,7 +142,7 @@ class LqrController:
         self.wheelbase = check_positive("wheelbase", wheelbase)
         self.gains = gains if gains is not None else LqrGains()
         self.options = options if options is not None else LqrOptions()
-        self._schedules: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._schedules: dict[tuple[int, float], np.ndarray] = {}
         self._internals = zero_internals()
 
     def reset(self) -> None:
@@ -153,25 +154,30 @@ class LqrController:
         """Reference-frame errors, s1 = s2 = 0, omega_cmd, v_cmd, status."""
         return dict(self._internals)
 
-    def schedule(self, ts: float) -> tuple[np.ndarray, np.ndarray]:
-        """(speeds, K rows) of the gain table at sample time ts."""
-        if ts not in self._schedules:
+    def gain_at(self, speed: float, ts: float) -> np.ndarray:
+        """K(v): linear interpolation between the two neighbouring grid speeds (0.5 m/s
+        apart, held outside [schedule_speed_min, schedule_speed_max]); each grid node's Riccati
+        solution is computed once, when first needed."""
+        o = self.options
+        v = min(max(abs(speed), o.schedule_speed_min), o.schedule_speed_max)
+        position = (v - o.schedule_speed_min) / SCHEDULE_STEP
+        low = math.floor(position)
+        weight = position - low
+        k_low = self._node(low, ts)
+        if weight == 0.0:
+            return k_low
+        return (1.0 - weight) * k_low + weight * self._node(low + 1, ts)
+
+    def _node(self, index: int, ts: float) -> np.ndarray:
+        key = (index, ts)
+        if key not in self._schedules:
             g, o = self.gains, self.options
-            speeds = np.arange(o.schedule_speed_min, o.schedule_speed_max + 1e-9, SCHEDULE_STEP)
+            v = min(o.schedule_speed_min + index * SCHEDULE_STEP, o.schedule_speed_max)
             q = np.diag([g.q_lateral, g.q_heading, g.q_steering])
             r = np.array([[g.r_steering]])
-            rows = []
-            for v in speeds:
-                ad, bd = discretize(*path_error_model(float(v), self.wheelbase,
-                                                      o.steering_lag), ts)  # fmt: skip
-                rows.append(lqr_gain(ad, bd, q, r)[0])
-            self._schedules[ts] = (speeds, np.array(rows))
-        return self._schedules[ts]
-
-    def gain_at(self, speed: float, ts: float) -> np.ndarray:
-        """K(v), linear interpolation on the grid (held outside it)."""
-        speeds, rows = self.schedule(ts)
-        return np.array([np.interp(abs(speed), speeds, rows[:, i]) for i in range(3)])
+            ad, bd = discretize(*path_error_model(v, self.wheelbase, o.steering_lag), ts)
+            self._schedules[key] = lqr_gain(ad, bd, q, r)[0]
+        return self._schedules[key]
 
     def step(self, measurement: VehiclePose, reference: ReferenceSample, dt: float) -> Command:
         """One sample: errors -> u = -K(v) x -> phi_c = phi_ff + tau phi_ff' + u; speed loop."""

@@ -353,7 +353,7 @@ class MpcController:
             self._solver, self._ts = solver, ts
         else:
             self._solver.update(q=q, l=lower, u=upper, Ax=values)
-        result = self._solver.solve()
+        result = self._solver.solve(raise_error=False)
         solved = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
         if result.info.status_val not in (status.value for status in solved):
             return None

@@ -125,17 +125,25 @@ def test_output_path_that_is_a_file_is_a_one_line_error(tmp_path: Path,
 def test_laws_lists_every_gain_and_option_the_registry_accepts(
     capsys: pytest.CaptureFixture,
 ) -> None:
-    from controllers.registry import default_gains, default_options, make_controller
+    from controllers.registry import BUNDLED_LAWS, default_gains, default_options, make_controller
 
     assert main(["laws"]) == 0
     out = capsys.readouterr().out
-    for law in ("lyapunov", "smc"):
-        for name in (*default_gains(law), *default_options(law)):
-            assert f"    {name} " in out, (law, name)
-    # every listed choice is one make_controller accepts
+    sections: dict[str, list[str]] = {}
+    law = ""
     for line in out.splitlines():
-        if "one of" in line:
-            name = line.split()[0]
-            law = "lyapunov" if name == "error_frame" else "smc"
-            for choice in line.split("one of", 1)[1].split(","):
-                make_controller(law, options={name: choice.strip()})
+        if not line.startswith(" "):
+            law = line.split(":", 1)[0]
+            sections[law] = []
+        else:
+            sections[law].append(line)
+    assert set(BUNDLED_LAWS) <= set(sections)
+    for law in BUNDLED_LAWS:
+        listed = {line.split()[0] for line in sections[law] if line.startswith("    ")}
+        assert listed == {*default_gains(law), *default_options(law)}, law
+        # every listed choice is one make_controller accepts
+        for line in sections[law]:
+            if "; one of " in line:
+                name = line.split()[0]
+                for choice in line.split("; one of ", 1)[1].split(","):
+                    make_controller(law, options={name: choice.strip()})

@@ -70,6 +70,14 @@ OPTION_SETS = {
         for switching in ("sign", "sat", "tanh")
         for speed in ("measured", "command")
     ],
+    "lyapunov-scheduled": [{}, {"error_frame": "reference", "lag_compensation": "none"}],
+    "smc-scheduled": [{}, {"derivation": "joint", "switching": "sign"}],
+    "pure_pursuit": [{}, {"lag_compensation": "predict"}],
+    "stanley": [{}, {"reference_point": "shared_path", "yaw_damping": 0.1}],
+    "lqr": [{}, {"feedforward_lead": False, "lag_compensation": "predict"}],
+    # short horizons: the random-input properties do not depend on N (the default N = 20 is
+    # run in the closed-loop tests)
+    "mpc": [{"horizon": 4}, {"horizon": 2, "lag_compensation": "predict"}],
 }
 CONTROLLER_CASES = [(law, options) for law, sets in OPTION_SETS.items() for options in sets]
 
@@ -96,7 +104,7 @@ def _assert_sane(controller: Controller, command, options: dict[str, object]) ->
     internals = controller.internals
     assert set(INTERNAL_KEYS) <= set(internals)
     assert all(math.isfinite(value) for value in internals.values())
-    assert 0 <= int(internals["status"]) < 16 and internals["status"] == int(internals["status"])
+    assert 0 <= int(internals["status"]) < 128 and internals["status"] == int(internals["status"])
 
 
 @pytest.mark.parametrize(("law", "options"), CONTROLLER_CASES)
@@ -172,11 +180,14 @@ def test_registry_builds_protocol_objects_with_paper_defaults(law: str) -> None:
     controller = make_controller(law)
     assert isinstance(controller, Controller)
     assert controller.law == law
-    expected = {
+    paper = {
         "lyapunov": {"k1": 0.9, "k2": 1.1, "k3": 3.0},
         "smc": {"k1": 0.22, "k2": 2.0, "k3": 2.55, "P1": 0.48, "Q1": 0.048, "P2": 3.7, "Q2": 0.3},
-    }[law]
-    assert default_gains(law) == expected
+    }
+    paper["lyapunov-scheduled"], paper["smc-scheduled"] = paper["lyapunov"], paper["smc"]
+    if law in paper:
+        assert default_gains(law) == paper[law]
+    assert all(value > 0 for value in default_gains(law).values())
     assert set(controller.internals) == set(INTERNAL_KEYS)
 
 

@@ -29,12 +29,12 @@ def _line(row: dict[str, object]) -> str:
     value = row["default"]
     unit = str(row["unit"] or "")
     text = f"    {row['name']:<22} {_format(value):<10} {unit:<9}"
-    if row["choices"]:
-        text += f" one of {', '.join(row['choices'])}"  # type: ignore[arg-type]
-    elif unit == "rad" and isinstance(value, float):
+    if unit == "rad" and isinstance(value, float):
         text += f" (= {math.degrees(value):g} deg)"
     if row["help"]:
         text += f"  {row['help']}"
+    if row["choices"]:
+        text += f"; one of {', '.join(row['choices'])}"  # type: ignore[arg-type]
     return text.rstrip()
 
 

@@ -41,7 +41,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 def run_bench_command(args: argparse.Namespace) -> int:
     """Shared by ``run`` and ``plant`` (which waits for an external controller)."""
     from canloop.bench import BenchOptions, BenchResult, run_bench
-    from canloop.report import default_run_dir, write_run
+    from canloop.report import default_run_dir, reference_note, write_run
     from canloop.scenarios import load_scenario
     from canloop.sim import RunAbortedError
     from core.metrics import metrics_text
@@ -53,6 +53,9 @@ def run_bench_command(args: argparse.Namespace) -> int:
     if args.timeout <= 0:
         raise CanloopError("--timeout must be positive")
     scenario = load_scenario(args.scenario)
+    note = reference_note(scenario)
+    if note is not None:
+        print(note, file=sys.stderr)
     folder = args.out or default_run_dir(scenario.name, args.law)
     bench = BenchOptions(
         mode=args.mode, interface=args.interface, channel=args.channel,

@@ -70,12 +70,15 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
-    from canloop.report import default_run_dir, write_run
+    from canloop.report import default_run_dir, reference_note, write_run
     from canloop.scenarios import load_scenario
     from canloop.sim import RunAbortedError, run_closed_loop
 
     gains, options, plant = overrides(args)
     scenario = load_scenario(args.scenario)
+    note = reference_note(scenario)
+    if note is not None:
+        print(note, file=sys.stderr)
     out = args.out or default_run_dir(scenario.name, args.law)
     with deferred_interrupts():
         try:

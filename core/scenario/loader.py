@@ -20,6 +20,8 @@ from typing import Any, Protocol
 from core.errors import CanloopError
 from core.planner import DEFAULT_CORNER_RADIUS, DEFAULT_TRANSITION_LENGTH, DEFAULT_TS, SpeedLimits
 from core.scenario.model import (
+    DEFAULT_SMOOTHING,
+    REFERENCE_DERIVATIONS,
     FileReference,
     InitialOffset,
     Scenario,
@@ -63,7 +65,7 @@ _TOP_KEYS = ("name", "description", "ts", "duration", "reference", "limits", "pl
              "initial_offset", "gains", "controller_options")
 _WAYPOINT_KEYS = ("waypoints", "closed", "laps", "corner_radius", "transition_length",
                   "start_speed", "end_speed", "segment_max_speed")
-_FILE_KEYS = ("file", "format", "start_column")
+_FILE_KEYS = ("file", "format", "start_column", "derive", "smoothing")
 _LIMIT_KEYS = ("max_speed", "max_accel", "max_decel", "max_lateral_accel")
 _OFFSET_KEYS = ("longitudinal", "lateral", "heading", "speed")
 
@@ -212,9 +214,19 @@ class _Parser:
             start_column = self.integer(table.get("start_column", 1), "reference.start_column", 1)
             if fmt != "authors" and "start_column" in table:
                 raise self.fail("reference.start_column", "only for format = \"authors\"")
+            derive = self.string(table.get("derive", "file"), "reference.derive")
+            if derive not in REFERENCE_DERIVATIONS:
+                raise self.fail("reference.derive",
+                                f"must be one of {', '.join(REFERENCE_DERIVATIONS)}, "
+                                f"got {derive!r}")  # fmt: skip
+            smoothing = self.number(table.get("smoothing", DEFAULT_SMOOTHING),
+                                    "reference.smoothing", minimum=0.0)  # fmt: skip
+            if derive != "xy" and "smoothing" in table:
+                raise self.fail("reference.smoothing", "only for derive = \"xy\"")
             return FileReference(
                 file=file, format=fmt,  # type: ignore[arg-type]
-                start_column=start_column,
+                start_column=start_column, derive=derive,  # type: ignore[arg-type]
+                smoothing=smoothing,
                 search_dirs=(self.path.parent.resolve(), *shared_data_dirs()),
             )
         for key in table:

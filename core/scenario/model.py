@@ -21,9 +21,14 @@ from core.planner import (
     plan_reference,
 )
 from core.reference import ReferenceTrajectory, wrap_angle
+from core.reference_consistency import ConsistencyReport, check_consistency, rederive_from_xy
 from core.reference_io import read_authors_file, read_reference_csv
 from core.types import VehiclePose
 
+#: How a file reference's v, theta, omega are obtained (FileReference.derive).
+REFERENCE_DERIVATIONS = ("file", "xy")
+#: Default Gaussian smoothing of x, y for derive = "xy" [s].
+DEFAULT_SMOOTHING = 0.1
 #: Environment variable naming an extra directory searched for reference files.
 DATA_DIR_VARIABLE = "CANLOOP_DATA_DIR"
 
@@ -51,6 +56,10 @@ class FileReference:
     format: Literal["csv", "authors"] = "csv"
     start_column: int = 1
     search_dirs: tuple[Path, ...] = ()
+    #: "file": v, theta, omega as the file gives them; "xy": re-derived from the smoothed
+    #: x, y (core.reference_consistency), Gaussian std ``smoothing`` [s].
+    derive: Literal["file", "xy"] = "file"
+    smoothing: float = 0.0
 
     def resolve(self) -> Path:
         """The file's path; CanloopError when it is in none of the search directories."""
@@ -130,6 +139,9 @@ class Scenario:
                     )
                 else:
                     trajectory = read_reference_csv(path, self.ts)
+                self._cache["file_reference"] = trajectory
+                if spec.derive == "xy":
+                    trajectory = rederive_from_xy(trajectory, spec.smoothing)
         except CanloopError as error:
             raise CanloopError(f"{where}: {error}") from None
         except ValueError as error:
@@ -140,6 +152,13 @@ class Scenario:
                 f"reference ({trajectory.duration:g} s)"
             )
         return trajectory
+
+    def reference_consistency(self) -> ConsistencyReport | None:
+        """The kinematic-consistency check of a file reference as read (None if planned)."""
+        if not isinstance(self.reference, FileReference):
+            return None
+        self.build_reference()
+        return check_consistency(self._cache["file_reference"])
 
     def initial_pose(self) -> VehiclePose:
         """First reference sample moved by ``initial_offset`` (at rest yaw rate and steering)."""

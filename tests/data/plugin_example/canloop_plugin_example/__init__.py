@@ -1,0 +1,1 @@
+"""An example canloop control-law plug-in (see canloop's docs/controllers.md)."""
