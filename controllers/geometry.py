@@ -79,7 +79,8 @@ def point_ahead(reference: ReferenceSample, sigma: float) -> tuple[float, float]
 
 def advance_reference(reference: ReferenceSample, horizon: float) -> ReferenceSample:
     """The virtual car `horizon` seconds later, extrapolated with its v_dot and omega_dot
-    (constant over the horizon; speed kept >= 0), integrated in 8 midpoint steps."""
+    (constant over the horizon; speed kept >= 0): 8 steps, each an exact arc at the step's
+    midpoint speed and yaw rate (exact for constant v_d, omega_d)."""
     if horizon <= 0.0:
         return reference
     steps = 8
@@ -89,10 +90,11 @@ def advance_reference(reference: ReferenceSample, horizon: float) -> ReferenceSa
     for _ in range(steps):
         v_mid = max(0.0, v + 0.5 * h * reference.accel)
         w_mid = w + 0.5 * h * reference.yaw_accel
-        yaw_mid = yaw + 0.5 * h * w_mid
-        x += h * v_mid * math.cos(yaw_mid)
-        y += h * v_mid * math.sin(yaw_mid)
-        yaw += h * w_mid
+        turn = w_mid * h
+        chord = h * v_mid * (math.sin(0.5 * turn) / (0.5 * turn) if abs(turn) > 1e-9 else 1.0)
+        x += chord * math.cos(yaw + 0.5 * turn)
+        y += chord * math.sin(yaw + 0.5 * turn)
+        yaw += turn
         v = max(0.0, v + h * reference.accel)
         w += h * reference.yaw_accel
     return ReferenceSample(x, y, yaw, v, w, reference.accel, reference.yaw_accel,

@@ -29,7 +29,9 @@ solution. If it does not return a solution (infeasible constraints -- e.g. a mea
 above speed_max + tau_v decel_max -- or the iteration limit), the law sends the SAFE COMMAND
 and sets status bit6 (SOLVER_FALLBACK): steering moves from the previous command towards
 phi_d,0 by at most steering_rate_max Ts; speed = clip(v - decel_max tau_v, speed_min,
-speed_max). Solve times (wall clock, not part of the output) are kept: solver_stats().
+speed_max). The first command of a solution is clipped to the constraints exactly (OSQP
+meets them to its tolerance). Solve times (wall clock and CPU, not part of the output) are
+kept: solver_stats().
 """
 
 from __future__ import annotations
@@ -94,8 +96,8 @@ class MpcOptions:
     speed_min: float = param(0.0, "m/s", "speed command lower limit")
     speed_max: float = param(25.0, "m/s", "speed command upper limit")
     preview_extrapolation: float = param(0.5, "s", "how long v_d', omega_d' are extrapolated")
-    max_iter: int = param(200, "", "OSQP iteration limit per step")
-    eps: float = param(1e-4, "", "OSQP absolute and relative tolerance")
+    max_iter: int = param(4000, "", "OSQP iteration limit per step")
+    eps: float = param(1e-3, "", "OSQP absolute and relative tolerance")
 
     def __post_init__(self) -> None:
         for name in ("horizon", "max_iter"):
@@ -318,9 +320,14 @@ class MpcController:
             phi_c = prev_phi + max(-rate, min(rate, float(phi_d[0]) - prev_phi))
             phi_c = max(-o.steering_max, min(o.steering_max, phi_c))
             v_c = max(o.speed_min, min(o.speed_max, measurement.speed - o.decel_max * o.speed_lag))
-        else:
-            phi_c = max(-o.steering_max, min(o.steering_max, float(solution[self._u(0)])))
-            v_c = max(o.speed_min, min(o.speed_max, float(solution[self._u(0) + 1])))
+        else:  # the solver meets the constraints to its tolerance; enforce them exactly
+            phi_c = float(solution[self._u(0)])
+            phi_c = max(-o.steering_max, min(o.steering_max,
+                                             max(prev_phi - rate, min(prev_phi + rate, phi_c))))
+            v_c = float(solution[self._u(0) + 1])
+            v_c = max(measurement.speed - o.decel_max * o.speed_lag,
+                      min(measurement.speed + o.accel_max * o.speed_lag, v_c))
+            v_c = max(o.speed_min, min(o.speed_max, v_c))
         if abs(phi_c) >= o.steering_max - 1e-9:
             status |= ControllerStatus.STEERING_SATURATED
         omega = measurement.speed * math.tan(phi_c) / self.wheelbase
