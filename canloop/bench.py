@@ -311,14 +311,18 @@ def _lockstep(
     ts: float,
     timeout: float | None,
 ) -> dict[str, float]:
-    """In-process (``node`` given): deliver, no waiting. Separate process: wait up to
-    ``timeout`` per sample for the answer."""
+    """In-process (``node`` given): deliver, no waiting; a law that raises stops the run
+    (CanloopError naming its error). Separate process: wait up to ``timeout`` per sample for
+    the answer."""
     start = time.perf_counter()
     for k in range(n):
         check_interrupt()
         gateway.publish(k, k * ts)
         if node is not None and ctrl_bus is not None:
+            errors = len(node.stats.listener_errors)
             drain(ctrl_bus, node)
+            if len(node.stats.listener_errors) > errors:  # the law raised: stop, as sim does
+                raise CanloopError(f"controller: {node.stats.listener_errors[errors]}")
         if timeout is None:
             drain(plant_bus, gateway)
         else:

@@ -7,7 +7,8 @@ virtual car to be a car these must agree with each other (standard axes):
     omega ~ theta'
 
 with the derivatives taken by central differences (numpy.gradient) at Ts. The check reports
-max and RMS of each mismatch (heading only where the chord speed is above MOVING_SPEED).
+max and RMS of each mismatch over the inner samples (the two ends only have one-sided, first
+order differences), the heading only where the chord speed is above MOVING_SPEED.
 
 Re-derivation (scenario option ``[reference] derive = "xy"``): x and y are smoothed by a
 Gaussian kernel of standard deviation ``smoothing`` seconds (odd reflection at the ends, so a
@@ -79,9 +80,14 @@ def check_consistency(reference: ReferenceTrajectory) -> ConsistencyReport:
     chord_speed = np.hypot(vx, vy)
     moving = chord_speed > MOVING_SPEED
     chord_heading = np.arctan2(vy, vx)
-    heading = np.angle(np.exp(1j * (reference.yaw - chord_heading)))[moving]
+    heading = np.angle(np.exp(1j * (reference.yaw - chord_heading)))
     speed = reference.speed - chord_speed
     yaw_rate = reference.yaw_rate - _gradient(reference.yaw, ts)
+    if len(reference) > 2:  # the one-sided end differences are first order only: left out
+        inner = slice(1, -1)
+        heading, speed, yaw_rate, moving = (heading[inner], speed[inner], yaw_rate[inner],
+                                            moving[inner])  # fmt: skip
+    heading = heading[moving]
     return ConsistencyReport(len(reference), *_max_rms(heading), *_max_rms(speed),
                              *_max_rms(yaw_rate))  # fmt: skip
 

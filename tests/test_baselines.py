@@ -124,8 +124,7 @@ def test_zoh_discretisation_matches_the_closed_form() -> None:
 
 @settings(max_examples=40)
 @given(st.floats(0.5, 25.0), st.floats(1.0, 500.0), st.floats(0.1, 50.0), st.floats(0.1, 20.0))
-def test_lqr_gain_stabilises_the_sampled_model_and_solves_the_riccati_equation(v, q_lat, q_head,
-                                                                               r) -> None:  # fmt: skip
+def test_lqr_gain_stabilises_the_model_and_solves_the_riccati_equation(v, q_lat, q_head, r) -> None:
     ad, bd = discretize(*path_error_model(v, L, 0.1), 0.1)
     q, rr = np.diag([q_lat, q_head, 0.1]), np.array([[r]])
     k = lqr_gain(ad, bd, q, rr)
