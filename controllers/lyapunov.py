@@ -17,8 +17,16 @@ at the chosen values at every speed:
 
     k2(v) = wn^2 / v_s^2,   k3 = 2 zeta wn,   v_s = max(|v_d|, schedule_speed_min)
 
-(the gains k2, k3 are then unused; k1 is kept). accel_feedforward = tau_v [s] adds the
-first-order speed lag's inverse to the speed loop: v = v_d cos(theta_e) - k1 xe + tau_v v_d'.
+(the gains k2, k3 are then unused; k1 is kept). With integral_pole = p > 0 the lateral loop
+gets an integral of ye, z = int ye dt (|z| <= integral_limit, held while the steering is
+saturated), omega -= ki v_d z, and the rule places the third pole at -p:
+
+    (s^2 + 2 zeta wn s + wn^2)(s + p):  k3 = 2 zeta wn + p,  k2 v_s^2 = wn^2 + 2 zeta wn p,
+                                        ki v_s^2 = wn^2 p
+
+-- it removes the steady lateral error a law designed on the kinematic model leaves where the
+plant slips (the dynamic plant in a bend). accel_feedforward = tau_v [s] adds the first-order
+speed lag's inverse to the speed loop: v = v_d cos(theta_e) - k1 xe + tau_v v_d'.
 """
 
 from __future__ import annotations
@@ -87,9 +95,17 @@ class LyapunovOptions:
     damping: float = param(0.9, "", "schedule=speed: lateral-loop damping zeta")
     schedule_speed_min: float = param(1.0, "m/s", "schedule=speed: v_s floor")
     accel_feedforward: float = param(0.0, "s", "speed-loop feed-forward tau_v v_d' (0 = off)")
+    integral_pole: float = param(0.0, "1/s", "schedule=speed: pole of the ye integral (0 = off)")
+    integral_limit: float = param(2.0, "m s", "clamp of the ye integral")
 
     def __post_init__(self) -> None:
         check_choice("option error_frame", self.error_frame, ERROR_FRAMES)
+        object.__setattr__(self, "integral_pole",
+                           check_non_negative("option integral_pole", self.integral_pole))
+        object.__setattr__(self, "integral_limit",
+                           check_positive("option integral_limit", self.integral_limit))
+        if self.integral_pole > 0.0 and self.schedule == "none":
+            raise ValueError("option integral_pole needs schedule=speed (its design rule)")
         check_choice("option steering_speed", self.steering_speed, STEERING_SPEEDS)
         check_choice("option schedule", self.schedule, SCHEDULES)
         for name in ("natural_frequency", "damping", "schedule_speed_min"):
@@ -116,12 +132,20 @@ def sinc(angle: float) -> float:
 
 
 def scheduled_gains(gains: LyapunovGains, options: LyapunovOptions, v_d: float) -> LyapunovGains:
-    """The gains of one step: as given (schedule none) or from the wn/zeta rule on v_d."""
+    """The gains of one step: as given (schedule none) or from the wn/zeta(/p) rule on v_d."""
+    return scheduled_gains_and_integral(gains, options, v_d)[0]
+
+
+def scheduled_gains_and_integral(
+    gains: LyapunovGains, options: LyapunovOptions, v_d: float
+) -> tuple[LyapunovGains, float]:
+    """(gains, ki [1/(m^2 s)]) of one step (module docstring); ki = 0 without the integral."""
     if options.schedule == "none":
-        return gains
-    v_s = max(abs(v_d), options.schedule_speed_min)
-    wn = options.natural_frequency
-    return LyapunovGains(gains.k1, wn * wn / (v_s * v_s), 2.0 * options.damping * wn)
+        return gains, 0.0
+    v_s2 = max(abs(v_d), options.schedule_speed_min) ** 2
+    wn, zeta, p = options.natural_frequency, options.damping, options.integral_pole
+    return (LyapunovGains(gains.k1, (wn * wn + 2.0 * zeta * wn * p) / v_s2,
+                          2.0 * zeta * wn + p), wn * wn * p / v_s2)  # fmt: skip
 
 
 def lyapunov_law(
@@ -134,7 +158,7 @@ def lyapunov_law(
 
 
 class LyapunovController:
-    """Eq. 8 + eq. 25 as a sampled controller. Stateless apart from the logged internals."""
+    """Eq. 8 + eq. 25 as a sampled controller. Stateless unless integral_pole > 0."""
 
     law = "lyapunov"
 
@@ -151,10 +175,12 @@ class LyapunovController:
             real_frame_errors if self.options.error_frame == "real" else reference_frame_errors
         )
         self._internals: dict[str, float] = {}
+        self._integral = 0.0
         self.reset()
 
     def reset(self) -> None:
-        """Forget the last step (the law itself has no memory)."""
+        """Forget the last step (and the ye integral of integral_pole > 0)."""
+        self._integral = 0.0
         self._internals = dict.fromkeys(
             ("xe", "ye", "theta_e", "s1", "s2", "omega_cmd", "v_cmd", "status"), 0.0
         )
@@ -169,8 +195,11 @@ class LyapunovController:
         check_step_inputs(measurement, reference, dt)
         options = self.options
         error = self._errors_of(measurement, reference)
-        gains = scheduled_gains(self.gains, options, reference.speed)
+        gains, ki = scheduled_gains_and_integral(self.gains, options, reference.speed)
         v, omega = lyapunov_law(error, reference.speed, reference.yaw_rate, gains)
+        integral = self._integral
+        if ki > 0.0:
+            omega -= ki * reference.speed * integral
         if options.accel_feedforward > 0.0:
             v += options.accel_feedforward * reference.accel
 
@@ -186,6 +215,9 @@ class LyapunovController:
             status |= ControllerStatus.SPEED_GUARD
         if steering.saturated:
             status |= ControllerStatus.STEERING_SATURATED
+        elif ki > 0.0:  # conditional integration: held while saturated
+            limit = options.integral_limit
+            integral = min(max(integral + error.ye * dt, -limit), limit)
 
         internals = {
             "xe": error.xe,
@@ -199,4 +231,5 @@ class LyapunovController:
         }
         check_outputs_finite(self.law, internals)
         self._internals = internals
+        self._integral = integral
         return Command(steering.steering_angle, speed_cmd)

@@ -54,7 +54,7 @@ class LawInfo:
         return doc
 
 
-_SCHEDULED_LYAPUNOV = {"schedule": "speed", "accel_feedforward": 0.1,
+_SCHEDULED_LYAPUNOV = {"schedule": "speed", "integral_pole": 1.0, "accel_feedforward": 0.1,
                        "lag_compensation": "predict"}  # fmt: skip
 _SCHEDULED_SMC = {"schedule": "speed", "switching": "sat", "boundary_layer": 0.5,
                   "lag_compensation": "predict"}  # fmt: skip

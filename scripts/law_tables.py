@@ -29,9 +29,11 @@ SCENARIOS = ("paper", "paper_offset", "figure8", "lane_change", "city_block", "h
              "high_speed_dynamic", "authors_city", "circuit_r30")  # fmt: skip
 SPEEDS = tuple(float(v) for v in range(1, 16))
 CIRCUIT = ROOT / "scenarios" / "circuit_r30.toml"
-#: "stable": bounded, no limit cycle -- max lateral error under this bound [m] and the run
-#: completed (the unstable cases diverge to metres or saturate).
-STABLE_BOUND = 0.5
+#: A run is marked "not converged" when it does not end inside the metrics' convergence band
+#: (|lateral| <= 5 cm, |heading| <= 2 deg, core/metrics.py: time_to_converge is NaN): every
+#: bundled scenario ends on a straight or at rest, so a stable law ends inside it (a bend's
+#: steady error, as on the dynamic plant, is not instability); a diverging or limit-cycling
+#: one does not.
 BEGIN, END = "<!-- law-tables:{}:begin -->", "<!-- law-tables:{}:end -->"
 
 
@@ -56,8 +58,8 @@ def cell(evaluation: Evaluation) -> str:
     text = f"{100.0 * value:.1f}"
     if evaluation.status != "ok":
         text += " (stopped)"
-    elif value > STABLE_BOUND:
-        text += " (unstable)"
+    elif not math.isfinite(evaluation.metrics["time_to_converge"]):
+        text += " (not converged)"
     return text
 
 
