@@ -218,6 +218,24 @@ def test_lyapunov_lateral_loop_is_s2_k3_s_k2_v2_and_the_schedule_fixes_wn_zeta()
         assert gains.k3 / (2.0 * math.sqrt(gains.k2) * v_s) == pytest.approx(0.8)
 
 
+def test_lyapunov_integral_places_the_third_pole() -> None:
+    """With z = int ye dt: d3ye + k3 d2ye + k2 v^2 dye + ki v^2 ye = 0, and the rule's gains
+    make it (s^2 + 2 zeta wn s + wn^2)(s + p) at every speed."""
+    s, v, wn, zeta, p = sp.symbols("s v wn zeta p", positive=True)
+    k2 = (wn**2 + 2 * zeta * wn * p) / v**2
+    k3 = 2 * zeta * wn + p
+    ki = wn**2 * p / v**2
+    jac = sp.Matrix([[0, 1, 0], [0, 0, v], [-ki * v, -k2 * v, -k3]])  # (z, ye, theta_e)
+    char = (s * sp.eye(3) - jac).det()
+    assert sp.simplify(char - (s**2 + 2 * zeta * wn * s + wn**2) * (s + p)) == 0
+    from controllers.lyapunov import scheduled_gains_and_integral
+
+    options = LyapunovOptions(schedule="speed", natural_frequency=2.0, damping=0.8,
+                              integral_pole=0.5)  # fmt: skip
+    gains, k_i = scheduled_gains_and_integral(LyapunovGains(), options, 10.0)
+    assert (gains.k2 * 100.0, gains.k3, k_i * 100.0) == pytest.approx((4.0 + 1.6, 3.7, 2.0))
+
+
 def test_smc_scheduled_lateral_loop_is_speed_independent() -> None:
     """Printed eq. 24, straight path, linearised: s^2 + (P2 + lam) s + P2 lam = (s+P2)(s+lam)
     once k3 = c v and k2 = lam (1 + c)."""
