@@ -71,6 +71,7 @@ class DiagnosticStatus(IntFlag):
     SPEED_ANTI_WINDUP = int(ControllerStatus.SPEED_ANTI_WINDUP)
     INPUTS_STALE = 1 << 4
     PLANT_SAFE_STOP = 1 << 5
+    SOLVER_FALLBACK = int(ControllerStatus.SOLVER_FALLBACK)
 
 
 class SampleKind(StrEnum):

@@ -95,7 +95,7 @@ class LyapunovOptions:
     damping: float = param(0.9, "", "schedule=speed: lateral-loop damping zeta")
     schedule_speed_min: float = param(1.0, "m/s", "schedule=speed: v_s floor")
     accel_feedforward: float = param(0.0, "s", "speed-loop feed-forward tau_v v_d' (0 = off)")
-    integral_pole: float = param(0.0, "1/s", "schedule=speed: pole of the ye integral (0 = off)")
+    integral_pole: float = param(0.0, "1/s", "schedule=speed only: ye-integral pole (0 = off)")
     integral_limit: float = param(2.0, "m s", "clamp of the ye integral")
 
     def __post_init__(self) -> None:
@@ -104,8 +104,6 @@ class LyapunovOptions:
                            check_non_negative("option integral_pole", self.integral_pole))
         object.__setattr__(self, "integral_limit",
                            check_positive("option integral_limit", self.integral_limit))
-        if self.integral_pole > 0.0 and self.schedule == "none":
-            raise ValueError("option integral_pole needs schedule=speed (its design rule)")
         check_choice("option steering_speed", self.steering_speed, STEERING_SPEEDS)
         check_choice("option schedule", self.schedule, SCHEDULES)
         for name in ("natural_frequency", "damping", "schedule_speed_min"):
