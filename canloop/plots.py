@@ -66,15 +66,27 @@ def _surfaces(runs: Mapping[str, Columns], title: str) -> plt.Figure:
     return fig
 
 
-def plot_runs(runs: Mapping[str, Columns], out_dir: Path, title: str) -> list[Path]:
-    """Write ``results.png`` (Fig. 10/11 layout) and, if any of the runs' laws (the keys) has
-    sliding surfaces, ``sliding_surfaces.png`` (Fig. 12) of those runs only."""
-    from controllers.registry import has_sliding_surfaces
+def _has_surfaces(law: str | None, columns: Columns) -> bool:
+    """The law has sliding surfaces (registry); an unknown law: its s1/s2 are not all zero."""
+    from controllers.registry import LAWS, has_sliding_surfaces
 
+    if law is not None and law in LAWS:
+        return has_sliding_surfaces(law)
+    return bool(np.any(columns["s1"] != 0.0) or np.any(columns["s2"] != 0.0))
+
+
+def plot_runs(
+    runs: Mapping[str, Columns], out_dir: Path, title: str,
+    laws: Mapping[str, str | None] | None = None,
+) -> list[Path]:  # fmt: skip
+    """Write ``results.png`` (Fig. 10/11 layout) and, if any run's law has sliding surfaces,
+    ``sliding_surfaces.png`` (Fig. 12) of those runs only. ``laws`` maps a run's label to its
+    law (default: the label is the law's name)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     figures = [("results.png", _panels(runs, title))]
-    with_surfaces = {name: c for name, c in runs.items() if has_sliding_surfaces(name)}
+    law_of = laws or {name: name for name in runs}
+    with_surfaces = {name: c for name, c in runs.items() if _has_surfaces(law_of.get(name), c)}
     if with_surfaces:
         figures.append(("sliding_surfaces.png", _surfaces(with_surfaces, title)))
     for name, fig in figures:

@@ -147,3 +147,17 @@ def test_laws_lists_every_gain_and_option_the_registry_accepts(
                 name = line.split()[0]
                 for choice in line.split("; one of ", 1)[1].split(","):
                     make_controller(law, options={name: choice.strip()})
+
+
+def test_sliding_surface_plots_only_for_laws_that_have_them(tmp_path: Path) -> None:
+    for law, expected in (("smc", True), ("lqr", False), ("lyapunov", False)):
+        out = tmp_path / law
+        assert main(["sim", "--scenario", "paper", "--law", law, "--steps", "20", "--no-plots",
+                     "-o", str(out)]) == 0  # fmt: skip
+        assert main(["plot", str(out)]) == 0
+        assert (out / "plots" / "sliding_surfaces.png").is_file() == expected, law
+    cmp = tmp_path / "cmp"
+    assert main(["compare", "--scenario", "paper", "--laws", "lqr,smc,mpc", "--steps", "20",
+                 "-o", str(cmp)]) == 0  # fmt: skip
+    assert (cmp / "plots" / "sliding_surfaces.png").is_file()
+    assert "| metric | unit | lqr | smc | mpc |" in (cmp / "comparison.md").read_text()

@@ -22,12 +22,23 @@ def _main(args: argparse.Namespace) -> int:
     columns = read_signals(args.run)
     info_path = args.run / "run.json"
     title = str(args.run.name)
+    law = None
     if info_path.is_file():
         try:
             info = json.loads(info_path.read_text())
             title = f"{info.get('scenario')}, {info.get('law')}"
+            law = info.get("law")
         except json.JSONDecodeError:
             pass
-    for path in plot_runs({title: columns}, args.out or args.run / "plots", title):
+    if law is not None:
+        from canloop.laws import resolve_law
+        from core.errors import CanloopError
+
+        try:
+            resolve_law(str(law))  # a plug-in's declared sliding_surfaces
+        except CanloopError:
+            law = None  # not installed here: judged by its s1/s2 columns
+    for path in plot_runs({title: columns}, args.out or args.run / "plots", title,
+                          laws={title: law}):  # fmt: skip
         print(path)
     return 0
