@@ -56,8 +56,8 @@ class LawInfo:
 
 _SCHEDULED_LYAPUNOV = {"schedule": "speed", "integral_pole": 1.0, "accel_feedforward": 0.1,
                        "lag_compensation": "predict"}  # fmt: skip
-_SCHEDULED_SMC = {"schedule": "speed", "switching": "sat", "boundary_layer": 0.5,
-                  "lag_compensation": "predict"}  # fmt: skip
+_SCHEDULED_SMC = {"schedule": "speed", "integral_gain": 1.0, "switching": "sat",
+                  "boundary_layer": 0.5, "lag_compensation": "predict"}  # fmt: skip
 
 _REGISTRY: dict[str, LawInfo] = {}
 

@@ -31,6 +31,12 @@ ratio c = k3 / v = heading_ratio at every speed:
     k3(v) = c v_s,   k2 = lambda (1 + c),   v_s = max(|v_d|, schedule_speed_min)
 
 (Table I at 3 m/s: c = 0.85, lambda = 1.08 1/s; the gains k2, k3 are then unused.)
+
+Lateral integral (option integral_gain = kI > 0, any schedule): s2 += kI z with z = int ye dt
+(|z| <= integral_limit, held while the steering is saturated), hence b2 += kI ye; on s2 = 0,
+linearised with k3 = c v, the sliding dynamics become s^2 + lambda s + kI / (1 + c): the steady
+lateral error of a slipping plant in a bend is integrated away (critically damped at
+kI = (1 + c) lambda^2 / 4).
 """
 
 from __future__ import annotations
@@ -48,6 +54,7 @@ from controllers.steering import (
 from controllers.validation import (
     check_choice,
     check_finite,
+    check_non_negative,
     check_outputs_finite,
     check_positive,
     check_step_inputs,
@@ -124,9 +131,15 @@ class SlidingModeOptions:
     surface_rate: float = param(1.08, "1/s", "schedule=speed: lambda on s2 = 0")
     heading_ratio: float = param(0.85, "", "schedule=speed: c = k3 / v")
     schedule_speed_min: float = param(1.0, "m/s", "schedule=speed: v_s floor")
+    integral_gain: float = param(0.0, "1/s^2", "kI of the ye integral in s2 (0 = off)")
+    integral_limit: float = param(2.0, "m s", "clamp of the ye integral")
 
     def __post_init__(self) -> None:
         check_choice("option schedule", self.schedule, SCHEDULES)
+        object.__setattr__(self, "integral_gain",
+                           check_non_negative("option integral_gain", self.integral_gain))
+        object.__setattr__(self, "integral_limit",
+                           check_positive("option integral_limit", self.integral_limit))
         for name in ("surface_rate", "heading_ratio", "schedule_speed_min"):
             object.__setattr__(self, name, check_positive(f"option {name}", getattr(self, name)))
         check_choice("option derivation", self.derivation, DERIVATIONS)
@@ -202,6 +215,7 @@ def sliding_mode_law(
     reference: ReferenceSample,
     gains: SlidingModeGains,
     options: SlidingModeOptions,
+    integral: float = 0.0,
 ) -> SlidingModeOutput:
     """Equivalent + corrective control (eqs. 14-22, 24): v_c' and omega from reference-frame errors.
 
@@ -210,6 +224,9 @@ def sliding_mode_law(
     v_d, omega_d = reference.speed, reference.yaw_rate
     rates = reference_frame_error_rates(error, v_r, omega_r, v_d, omega_d)
     s1, s2 = sliding_surfaces(error, rates, gains)
+    k_i = options.integral_gain
+    if k_i > 0.0:
+        s2 += k_i * integral
 
     width = options.boundary_layer
     sw1 = switching_function(s1, options.switching, width)
@@ -223,6 +240,8 @@ def sliding_mode_law(
     b1 = gains.k1 * rates.xe_dot + reference.yaw_accel * error.ye + omega_d * rates.ye_dot
     b1 -= reference.accel
     b2 = gains.k2 * rates.ye_dot - reference.yaw_accel * error.xe - omega_d * rates.xe_dot
+    if k_i > 0.0:
+        b2 += k_i * error.ye
     a1 = r1 - b1
     a2 = r2 - b2
 
@@ -258,12 +277,14 @@ class SlidingModeController:
         self.gains = gains if gains is not None else SlidingModeGains()
         self.options = options if options is not None else SlidingModeOptions()
         self._speed_integrator: float | None = None
+        self._integral = 0.0
         self._internals: dict[str, float] = {}
         self.reset()
 
     def reset(self) -> None:
         """Empty the v_c integrator (re-initialised from the next measured speed)."""
         self._speed_integrator = None
+        self._integral = 0.0
         self._internals = dict.fromkeys(
             ("xe", "ye", "theta_e", "s1", "s2", "omega_cmd", "v_cmd", "status"), 0.0
         )
@@ -285,7 +306,8 @@ class SlidingModeController:
         error = reference_frame_errors(measurement, reference)
         gains = scheduled_gains(self.gains, options, reference.speed)
         out = sliding_mode_law(
-            error, measurement.speed, measurement.yaw_rate, reference, gains, options
+            error, measurement.speed, measurement.yaw_rate, reference, gains, options,
+            self._integral,
         )
 
         status = ControllerStatus.OK
@@ -305,8 +327,12 @@ class SlidingModeController:
         )
         if steering.speed_guard_active:
             status |= ControllerStatus.SPEED_GUARD
+        integral = self._integral
         if steering.saturated:
             status |= ControllerStatus.STEERING_SATURATED
+        elif options.integral_gain > 0.0:  # conditional integration: held while saturated
+            limit = options.integral_limit
+            integral = min(max(integral + error.ye * dt, -limit), limit)
 
         internals = {
             "xe": error.xe,
@@ -320,5 +346,6 @@ class SlidingModeController:
         }
         check_outputs_finite(self.law, internals)
         self._speed_integrator = v_c
+        self._integral = integral
         self._internals = internals
         return Command(steering.steering_angle, v_c)

@@ -247,6 +247,13 @@ def test_smc_scheduled_lateral_loop_is_speed_independent() -> None:
     jac = sp.Matrix([ye_dot, omega]).jacobian([ye, te])
     char = sp.simplify((s * sp.eye(2) - jac).det().subs({k3: c * v, k2: lam * (1 + c)}))
     assert sp.simplify(char - (s + p2) * (s + lam)) == 0
+    # with the integral z = int ye: on s2 + kI z = 0, s^2 + lam s + kI / (1 + c)
+    z, k_i = sp.symbols("z k_i", positive=True)
+    theta_on_surface = -(k2 * ye + k_i * z) / (v + k3)
+    assert sp.simplify((s2 + k_i * z).subs(te, theta_on_surface)) == 0
+    jac_z = sp.Matrix([ye, ye_dot.subs(te, theta_on_surface)]).jacobian([z, ye])
+    char_z = sp.simplify((s * sp.eye(2) - jac_z).det().subs({k3: c * v, k2: lam * (1 + c)}))
+    assert sp.simplify(char_z - (s**2 + lam * s + k_i / (1 + c))) == 0
     options = SlidingModeOptions(schedule="speed", surface_rate=1.2, heading_ratio=0.5)
     gains = smc_scheduled_gains(SlidingModeGains(), options, 12.0)
     assert (gains.k2, gains.k3) == pytest.approx((1.2 * 1.5, 6.0))
