@@ -14,7 +14,10 @@ atan(l kappa_k). Linearised about (errors 0, phi_d,k, v_d,k):
     theta_e' = v_d / (l cos^2 phi_d) (phi - phi_d) + tan(phi_d) / l (v - v_d)
     phi'     = (phi_c - phi) / tau_s,        v' = (v_c - v) / tau_v       (the 0.1 s lags)
 
-each stage discretised exactly (zero-order hold, matrix exponential) at Ts. Cost
+each stage discretised exactly (zero-order hold, matrix exponential) at Ts. The couplings
+ye' <- theta_e and theta_e' <- phi use v_lin = max(v_d, model_speed_min) (2 m/s): at v_d -> 0
+the exact model loses the steering's effect and the MPC would stop correcting the heading of a
+car that still rolls (authors_city's final stop: 8.3 cm with 0, 1.5 cm with 2 m/s). Cost
 
     sum_{k=1..N} q_long xe^2 + q_lat ye^2 + q_heading theta_e^2   (x terminal_weight at N)
   + sum_{k=0..N-1} r_steering (phi_c - phi_d)^2 + r_speed (v_c - v_d - tau_v v_d')^2
@@ -96,6 +99,7 @@ class MpcOptions:
     speed_min: float = param(0.0, "m/s", "speed command lower limit")
     speed_max: float = param(25.0, "m/s", "speed command upper limit")
     preview_extrapolation: float = param(0.5, "s", "how long v_d', omega_d' are extrapolated")
+    model_speed_min: float = param(2.0, "m/s", "floor of the speed the couplings use (0 = v_d)")
     max_iter: int = param(4000, "", "OSQP iteration limit per step")
     eps: float = param(1e-3, "", "OSQP absolute and relative tolerance")
 
@@ -107,8 +111,9 @@ class MpcOptions:
         for name in ("steering_lag", "speed_lag", "steering_max", "steering_rate_max",
                      "accel_max", "decel_max", "eps"):  # fmt: skip
             object.__setattr__(self, name, check_positive(f"option {name}", getattr(self, name)))
-        object.__setattr__(self, "preview_extrapolation", check_non_negative(
-            "option preview_extrapolation", self.preview_extrapolation))  # fmt: skip
+        for name in ("preview_extrapolation", "model_speed_min"):
+            object.__setattr__(self, name, check_non_negative(f"option {name}",
+                                                              getattr(self, name)))
         for name in ("speed_min", "speed_max"):
             object.__setattr__(self, name, check_finite(f"option {name}", getattr(self, name)))
         if self.speed_max <= self.speed_min:
@@ -130,19 +135,23 @@ Stages = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def stage_matrices(v: np.ndarray, w: np.ndarray, phi: np.ndarray, ts: float, wheelbase: float,
-                   tau_s: float, tau_v: float) -> Stages:  # fmt: skip
-    """Exact ZOH discretisation of every stage's affine model: (A_d, B_d, c_d) stacked."""
+                   tau_s: float, tau_v: float,
+                   v_lin: np.ndarray | None = None) -> Stages:  # fmt: skip
+    """Exact ZOH discretisation of every stage's affine model: (A_d, B_d, c_d) stacked.
+
+    ``v_lin`` (default v_d): the speed the steering couplings are linearised at."""
     from scipy.linalg import expm  # scipy and osqp load with the first MPC
 
     n = len(v)
+    v_lin = v if v_lin is None else v_lin
     cos2 = np.cos(phi) ** 2
-    a1 = v / (wheelbase * cos2)
+    a1 = v_lin / (wheelbase * cos2)
     a2 = np.tan(phi) / wheelbase
     block = np.zeros((n, NX + NU + 1, NX + NU + 1))
     block[:, 0, 1] = w
     block[:, 0, 4] = 1.0
     block[:, 1, 0] = -w
-    block[:, 1, 2] = v
+    block[:, 1, 2] = v_lin
     block[:, 2, 3] = a1
     block[:, 2, 4] = a2
     block[:, 3, 3] = -1.0 / tau_s
@@ -279,8 +288,9 @@ class MpcController:
         g, o, n = self.gains, self.options, self.options.horizon
         error = reference_frame_errors(measurement, reference)
         v_d, w_d, phi_d = preview(reference, n, dt, o.preview_extrapolation, self.wheelbase)
+        v_lin = np.maximum(v_d, o.model_speed_min) if o.model_speed_min > 0.0 else None
         ad, bd, cd = stage_matrices(v_d, w_d, phi_d, dt, self.wheelbase, o.steering_lag,
-                                    o.speed_lag)  # fmt: skip
+                                    o.speed_lag, v_lin)  # fmt: skip
         x0 = np.array([error.xe, error.ye, error.theta_e, measurement.steering_angle,
                        measurement.speed])  # fmt: skip
         prev_phi, prev_v = self._previous or (measurement.steering_angle, measurement.speed)
