@@ -61,6 +61,7 @@ from canloop.sim import (
     recorded_columns,
     resolve_controller,
     sample_count,
+    solver_meta,
     wheelbase_of,
 )
 from core.errors import CanloopError
@@ -426,7 +427,8 @@ def run_bench(
         metrics=compute_metrics(columns, ts), completed=status == "completed",
         meta={"samples_planned": n, "ts": ts, "fmi_version": fmi_version, "transport": "can",
               "mode": bench.mode, "status": status, "end_reasons": reasons, "warnings": warnings,
-              "dropped_frames": dropped, "faults": faults["specs"]},
+              "dropped_frames": dropped, "faults": faults["specs"],
+              **(solver_meta(controller) if node is not None else {})},
     )  # fmt: skip
     result = BenchResult(
         run=run, log_path=bench.log_path, frames_logged=recorder.frames, interface=interface,
@@ -522,8 +524,9 @@ def _lockstep(
     on_sample: Callable[[int], None] | None = None,
     before_sample: Callable[[int], None] | None = None,
 ) -> dict[str, float]:
-    """In-process (``node`` given): deliver, no waiting. Separate process: wait up to
-    ``timeout`` per sample for the answer."""
+    """In-process (``node`` given): deliver, no waiting; a law that raises stops the run
+    (CanloopError naming its error). Separate process: wait up to ``timeout`` per sample for
+    the answer."""
     start = time.perf_counter()
     for k in range(n):
         check_interrupt()
@@ -531,7 +534,10 @@ def _lockstep(
             before_sample(k)
         gateway.publish(k, k * ts)
         if node is not None and ctrl_bus is not None:
+            errors = len(node.stats.listener_errors)
             drain(ctrl_bus, node)
+            if len(node.stats.listener_errors) > errors:  # the law raised: stop, as sim does
+                raise CanloopError(f"controller: {node.stats.listener_errors[errors]}")
         if timeout is None:
             drain(plant_bus, gateway)
         else:

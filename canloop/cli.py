@@ -91,10 +91,10 @@ def main(argv: list[str] | None = None) -> int:
     from canloop import provenance
 
     parser = build_parser()
-    args = parser.parse_args(argv)
     provenance.set_command(list(sys.argv[1:] if argv is None else argv))
     try:
         try:
+            args = parser.parse_args(argv)  # --law resolves plug-ins while parsing
             code = int(args.func(args) or 0)
             sys.stdout.flush()
         except BrokenPipeError:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import platform
 import time
 from collections.abc import Mapping
+from dataclasses import asdict
 from pathlib import Path
 
 from canloop import __version__
@@ -13,6 +14,7 @@ from core.errors import CanloopError
 from core.interrupts import shielded
 from core.metrics import metrics_markdown
 from core.runlog import write_json, write_signals, write_text_atomic
+from core.scenario import Scenario
 
 
 def default_run_dir(scenario: str, law: str, root: Path = Path("runs")) -> Path:
@@ -34,6 +36,26 @@ def default_run_dir(scenario: str, law: str, root: Path = Path("runs")) -> Path:
             raise CanloopError(f"cannot create run folder {path}: {error.strerror}") from None
         return path
     raise CanloopError(f"{root}: no free run folder name for {base.name}")
+
+
+def reference_meta(scenario: Scenario) -> dict[str, object]:
+    """run.json entries of a file reference: its kinematic-consistency check and derivation."""
+    report = scenario.reference_consistency()
+    if report is None:
+        return {}
+    return {"reference_consistency": {**asdict(report), "consistent": report.consistent},
+            "reference_derive": getattr(scenario.reference, "derive", "file")}  # fmt: skip
+
+
+def reference_note(scenario: Scenario) -> str | None:
+    """A one-line note for stderr when a file reference fails the consistency check."""
+    report = scenario.reference_consistency()
+    if report is None or report.consistent:
+        return None
+    derive = getattr(scenario.reference, "derive", "file")
+    action = ("v, theta, omega re-derived from x, y (derive = \"xy\")" if derive == "xy"
+              else "used as it is (derive = \"xy\" re-derives v, theta, omega from x, y)")
+    return f"canloop: note: {scenario.name}: file {report.summary()}; {action}"
 
 
 def rows_of(result: RunResult) -> int:
@@ -58,6 +80,7 @@ def run_info(result: RunResult) -> dict[str, object]:
         "quantized": result.quantized,
         "completed": result.completed,
         "samples_recorded": rows,
+        **reference_meta(scenario),
         **result.meta,
         "provenance": provenance(scenario),
     }

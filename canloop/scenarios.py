@@ -58,7 +58,7 @@ def scenario_rules() -> ScenarioRules:
         plant_parameters=parameters,
         laws={
             law: LawSpec(gains=tuple(default_gains(law)), options=default_options(law))
-            for law in LAWS
+            for law in LAWS  # the bundled laws and every plug-in registered so far
         },
     )
 

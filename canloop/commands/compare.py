@@ -22,7 +22,8 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
         description=__doc__,
     )  # fmt: skip
     add_run_arguments(parser)
-    parser.add_argument("--laws", default="lyapunov,smc", help="comma-separated laws")
+    parser.add_argument("--laws", default="lyapunov,smc",
+                        help="comma-separated laws (see `canloop laws`; plug-ins too)")
     parser.add_argument("-o", "--out", type=Path, help="output folder")
     parser.add_argument("--seeds", type=int, default=1, metavar="N",
                         help="compare over N noise seeds as a study (paired statistics)")
@@ -69,6 +70,14 @@ def _main(args: argparse.Namespace) -> int:
     from core.runlog import prepare_run_folder
 
     gains, options, plant = overrides(args)
+    file_law = None
+    if args.gains is not None:  # a gains file naming its law applies to that law only
+        from canloop.gains_file import read_gains_file
+        from canloop.options import numeric, parse_assignments
+
+        file_law = read_gains_file(args.gains)[0]
+        cli_gains = numeric(parse_assignments(args.gain, "gain"), "gain")
+        cli_options = parse_assignments(args.option, "option")
     laws = [law.strip() for law in args.laws.split(",") if law.strip()]
     if not laws:
         raise CanloopError("--laws is empty")
@@ -80,6 +89,10 @@ def _main(args: argparse.Namespace) -> int:
         raise CanloopError(f"--seeds must be >= 1, got {args.seeds}")
     if args.seeds > 1:
         return _study(args, laws, gains, options, plant)
+    from canloop.laws import resolve_law
+
+    for law in laws:
+        resolve_law(law)
     scenario = load_scenario(args.scenario)
     out = prepare_run_folder(args.out) if args.out else default_run_dir(scenario.name, "compare")
     results = {}
@@ -88,10 +101,14 @@ def _main(args: argparse.Namespace) -> int:
         for law in laws:
             prepare_run_folder(out / law)
             try:
+                law_gains, law_options = gains, options
+                if file_law is not None and law != file_law:
+                    law_gains, law_options = cli_gains, cli_options
                 with sample_bar(total, f"compare {law}", show_progress(args)) as on_sample:
                     result = run_closed_loop(
-                        scenario, law, gains=gains, options=options, plant_overrides=plant,
-                        fmi_version=args.fmi_version, steps=args.steps, on_sample=on_sample,
+                        scenario, law, gains=law_gains, options=law_options,
+                        plant_overrides=plant, fmi_version=args.fmi_version, steps=args.steps,
+                        on_sample=on_sample,
                     )  # fmt: skip
             except RunAbortedError as aborted:
                 folder = write_run(out / law, aborted.result, plots=not args.no_plots)  # type: ignore[arg-type]

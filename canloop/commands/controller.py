@@ -17,7 +17,9 @@ import json
 import os
 import sys
 import time
+from pathlib import Path
 
+from canloop.laws import LAW_HELP, law_argument
 from canloop.options import add_auth_arguments, numeric, parse_assignments, resolve_auth
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
@@ -26,7 +28,7 @@ from core.interrupts import deferred_interrupts
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("controller", help="controller process on a CAN bus",
                                    description=__doc__)
-    parser.add_argument("--law", choices=("lyapunov", "smc"), default="lyapunov")
+    parser.add_argument("--law", type=law_argument, default="lyapunov", help=LAW_HELP)
     parser.add_argument("--interface", help="python-can interface (default: config)")
     parser.add_argument("--channel", help="channel, e.g. vcan0")
     parser.add_argument("--bitrate", type=int, help="bit rate [bit/s] (default: config, else "
@@ -34,6 +36,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--fd", action="store_true", help="open the bus in CAN FD mode")
     parser.add_argument("--ts", type=float, default=0.1, help="sample period Ts [s]")
     parser.add_argument("--wheelbase", type=float, default=1.794, help="l [m] for eq. 25")
+    parser.add_argument("--gains", type=Path, metavar="FILE", help="gains TOML (canloop tune)")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE")
     parser.add_argument("--option", action="append", metavar="NAME=VALUE")
     parser.add_argument("--stale-after", type=float,
@@ -57,8 +60,11 @@ def _main(args: argparse.Namespace) -> int:
 
     if args.ts <= 0:
         raise CanloopError("--ts must be positive")
-    gains = numeric(parse_assignments(args.gain, "gain"), "gain")
-    options = parse_assignments(args.option, "option")
+    from canloop.commands.sim import gains_file_overrides
+
+    gains, options = gains_file_overrides(args, args.law)
+    gains.update(numeric(parse_assignments(args.gain, "gain"), "gain"))
+    options.update(parse_assignments(args.option, "option"))
     try:
         controller = make_controller(args.law, wheelbase=args.wheelbase, gains=gains,
                                      options=options)  # fmt: skip

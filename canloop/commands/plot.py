@@ -42,18 +42,34 @@ def _load(folder: Path) -> tuple[str, dict, dict]:
     return label, columns, {**info, "_title": title}
 
 
+def _installed_law(law: object) -> str | None:
+    """The run's law if it resolves here (a plug-in declares its sliding surfaces), else None:
+    then the plots judge by the run's s1/s2 columns."""
+    if law is None:
+        return None
+    from canloop.laws import resolve_law
+
+    try:
+        resolve_law(str(law))
+    except CanloopError:
+        return None
+    return str(law)
+
+
 def _main(args: argparse.Namespace) -> int:
     import json
 
     from canloop.plots import plot_runs
 
     folder: Path = args.run
+    laws: dict[str, str | None] = {}
     if not folder.is_dir():
         raise CanloopError(f"{folder}: no such run folder")
     runs: dict[str, dict] = {}
     if (folder / "signals.csv").is_file() or (folder / "run.json").is_file():
         label, columns, info = _load(folder)
         runs[label] = columns
+        laws[label] = _installed_law(info.get("law"))
         title = info["_title"]
     else:  # a compare folder: one run folder per law
         members = sorted(p.parent for p in folder.glob("*/run.json"))
@@ -66,6 +82,7 @@ def _main(args: argparse.Namespace) -> int:
         for member in members:
             label, columns, info = _load(member)
             runs[label] = columns
+            laws[label] = _installed_law(info.get("law"))
             infos.append(info)
         scenarios = sorted({str(i.get("scenario")) for i in infos})
         title = f"{', '.join(scenarios)}: " + " vs ".join(runs)
@@ -74,7 +91,7 @@ def _main(args: argparse.Namespace) -> int:
     out = args.out or folder / "plots"
     if out.exists() and not out.is_dir():
         raise CanloopError(f"-o {out}: exists and is not a folder")
-    written = plot_runs(runs, out, title)
+    written = plot_runs(runs, out, title, laws=laws)
     if args.json:
         print(json.dumps({"plots": [str(p) for p in written], "runs": list(runs)}))
     else:

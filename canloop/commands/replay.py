@@ -23,6 +23,7 @@ import json
 import math
 from pathlib import Path
 
+from canloop.laws import law_argument
 from canloop.options import add_auth_arguments, numeric, parse_assignments
 from core.errors import CanloopError
 
@@ -37,8 +38,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="bus logs (.log candump, .blf, .asc, .mf4) or folders holding them")
     parser.add_argument("--run-json", type=Path,
                         help="the recording's run.json (one log only; default: beside the log)")
-    parser.add_argument("--law", choices=("lyapunov", "smc"),
+    parser.add_argument("--law", type=law_argument,
                         help="controller law (default: the recording's)")
+    parser.add_argument("--gains", type=Path, metavar="FILE", help="gains TOML (canloop tune)")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE", help="gain override")
     parser.add_argument("--option", action="append", metavar="NAME=VALUE",
                         help="controller option override")
@@ -107,6 +109,9 @@ def resolve_config(args: argparse.Namespace, bench_period: float | None,
         if path is None:
             raise CanloopError(f"{log}: no run.json beside the log; give --law")
         raise CanloopError(f"{path}: records no law; give --law")
+    from canloop.laws import resolve_law
+
+    resolve_law(law)  # a recorded plug-in law is registered (or named in the error)
     from canloop.sim import wheelbase_of
 
     recorded_wheelbase = wheelbase_of(run.get("plant_parameters") or {})
@@ -115,6 +120,11 @@ def resolve_config(args: argparse.Namespace, bench_period: float | None,
     recorded_options = _table(run, "controller_options", path)
     gains = dict(recorded_gains) if same_law else {}
     options = dict(recorded_options) if same_law else {}
+    from canloop.commands.sim import gains_file_overrides
+
+    file_gains, file_options = gains_file_overrides(args, law)
+    gains.update(file_gains)
+    options.update(file_options)
     gains.update(numeric(parse_assignments(args.gain, "gain"), "gain"))
     options.update(parse_assignments(args.option, "option"))
     wheelbase = recorded_wheelbase if args.wheelbase is None else args.wheelbase

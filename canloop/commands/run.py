@@ -20,13 +20,14 @@ from canloop.commands.sim import (
     overrides,
     show_progress,
 )
+from canloop.laws import LAW_HELP, law_argument
 from canloop.options import add_auth_arguments
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
 
 
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--law", choices=("lyapunov", "smc"), default="lyapunov")
+    parser.add_argument("--law", type=law_argument, default="lyapunov", help=LAW_HELP)
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     parser.add_argument("--interface",
                         help="python-can interface (default: python-can's config "
@@ -65,7 +66,7 @@ def run_bench_command(args: argparse.Namespace) -> int:
     """Shared by ``run`` and ``plant`` (which waits for an external controller)."""
     from canloop.bench import FAULTED_EXIT, BenchOptions, BenchResult, run_bench
     from canloop.progress import sample_bar
-    from canloop.report import default_run_dir, write_run
+    from canloop.report import default_run_dir, reference_note, write_run
     from canloop.scenarios import load_scenario
     from canloop.sim import RunAbortedError, sample_count
     from core.metrics import metrics_text
@@ -95,6 +96,9 @@ def run_bench_command(args: argparse.Namespace) -> int:
         except ValueError as error:
             raise CanloopError(f"--faults: {error}") from None
     scenario = load_scenario(args.scenario)
+    note = reference_note(scenario)
+    if note is not None:
+        print(note, file=sys.stderr)
     folder = prepare_run_folder(args.out) if args.out else default_run_dir(scenario.name,
                                                                            args.law)
     total = sample_count(scenario, args.steps)

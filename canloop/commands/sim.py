@@ -9,6 +9,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from canloop.laws import LAW_HELP, law_argument
 from canloop.options import numeric, parse_assignments
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
@@ -18,6 +19,8 @@ from core.metrics import metrics_text
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """Options shared by ``sim``, ``compare`` and ``run``."""
     parser.add_argument("--scenario", required=True, help="bundled scenario name or TOML path")
+    parser.add_argument("--gains", type=Path, metavar="FILE",
+                        help="gains TOML (`canloop tune` writes one); --gain/--option win")
     parser.add_argument("--gain", action="append", metavar="NAME=VALUE", help="gain override")
     parser.add_argument(
         "--option", action="append", metavar="NAME=VALUE", help="controller option override"
@@ -69,8 +72,9 @@ def show_progress(args: argparse.Namespace) -> bool:
 
 
 def overrides(args: argparse.Namespace) -> tuple[dict, dict, dict]:
-    gains = numeric(parse_assignments(args.gain, "gain"), "gain")
-    options = parse_assignments(args.option, "option")
+    gains, options = gains_file_overrides(args, getattr(args, "law", None))
+    gains.update(numeric(parse_assignments(args.gain, "gain"), "gain"))
+    options.update(parse_assignments(args.option, "option"))
     from canloop.scenarios import check_overrides
 
     plant = check_overrides(parse_assignments(args.plant_set, "plant parameter"))
@@ -81,13 +85,23 @@ def overrides(args: argparse.Namespace) -> tuple[dict, dict, dict]:
     return gains, options, plant
 
 
+def gains_file_overrides(args: argparse.Namespace, law: str | None) -> tuple[dict, dict]:
+    """(gains, options) of ``--gains FILE`` (empty without one), checked against ``law``."""
+    if getattr(args, "gains", None) is None:
+        return {}, {}
+    from canloop.gains_file import read_gains_file
+
+    _, gains, options = read_gains_file(args.gains, law)
+    return gains, options
+
+
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "sim", help="closed loop without CAN: plant FMU + reference + controller, lockstep",
         description=__doc__,
     )  # fmt: skip
     add_run_arguments(parser)
-    parser.add_argument("--law", choices=("lyapunov", "smc"), default="lyapunov")
+    parser.add_argument("--law", type=law_argument, default="lyapunov", help=LAW_HELP)
     parser.add_argument(
         "--quantize", action="store_true",
         help="pass measurement, reference and command through the DBC's resolutions",
@@ -98,13 +112,16 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 def _main(args: argparse.Namespace) -> int:
     from canloop.progress import sample_bar
-    from canloop.report import default_run_dir, write_run
+    from canloop.report import default_run_dir, reference_note, write_run
     from canloop.scenarios import load_scenario
     from canloop.sim import RunAbortedError, run_closed_loop, sample_count
     from core.runlog import prepare_run_folder
 
     gains, options, plant = overrides(args)
     scenario = load_scenario(args.scenario)
+    note = reference_note(scenario)
+    if note is not None:
+        print(note, file=sys.stderr)
     total = sample_count(scenario, args.steps)
     out = prepare_run_folder(args.out) if args.out else default_run_dir(scenario.name, args.law)
     with deferred_interrupts():
