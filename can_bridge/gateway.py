@@ -105,7 +105,8 @@ class PlantGateway(can.Listener):
         self.diagnostics: dict[int, Received] = {}
         self.latest_command: Received | None = None
         self._last_used: Received | None = None
-        self._applied = Command(0.0, 0.0)
+        start = plant.truth()  # the plausibility check's "previous command": the car as it starts
+        self._applied = Command(start.steering_angle, start.speed)
         self._since_valid = 0
         self._safe_stop = False
         self._published: tuple[VehiclePose, VehiclePose, ReferenceSample] | None = None

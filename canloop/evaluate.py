@@ -176,6 +176,10 @@ def plant_overrides(spec: RunSpec, scenario_plant: Mapping[str, float | int | bo
     if spec.noise_scale != 1.0:
         for name in noise_parameters():
             scales[name] = scales.get(name, 1.0) * spec.noise_scale
+    if "wheelbase" in scales:  # the car scales as a whole: a + b = l stays true (the FMU checks)
+        for name in ("cog_to_front", "cog_to_rear"):
+            if name not in scales and name not in overrides:
+                scales[name] = scales["wheelbase"]
     for name, factor in scales.items():
         variable = BY_NAME.get(name)
         if variable is None or variable.kind != "Real":

@@ -60,7 +60,7 @@ def _static() -> dict[str, object]:
     return {
         "canloop_version": __version__,
         "git": git_commit(),
-        "fmu_guid": model_description.instantiation_token(),
+        "fmu_guid": {f"fmi{v}": model_description.instantiation_token(v) for v in (2, 3)},
         "fmu_source_sha256": {f"fmi{v}": source_hash(v) for v in (2, 3)},
         "dbc_sha256": dbc_sha256(),
         "python": platform.python_version(),

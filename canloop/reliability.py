@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from can_bridge.codec import SecOCKey
 from can_bridge.faults import parse_faults
 from canloop.bench import BenchOptions, BenchResult, run_bench
 from canloop.scenarios import load_scenario
@@ -32,6 +33,12 @@ LAW = "lyapunov"
 STEPS = 400
 ONSET = 150
 WINDOW = 30
+
+#: Suffix of a fault row run with SecOC authentication on (a fixed key: the table is
+#: deterministic); rows without it run as the virtual bus does by default, authentication off.
+AUTH_ON = " [auth on]"
+#: The key of the authenticated rows (a test key: all-zero bytes are as good as any here).
+TABLE_KEY = bytes(16)
 
 #: (fault spec, expected behaviour) -- the spec's onset and window are ONSET and WINDOW.
 FAULTS: tuple[tuple[str, str], ...] = (
@@ -52,8 +59,14 @@ FAULTS: tuple[tuple[str, str], ...] = (
     (f"babble@{ONSET}+{WINDOW}:n=2000", "foreign id 0x000 flood: receive filters keep it from "
      "both nodes and from the recorder's bench-frame queue (every bench frame logged); its "
      "foreign-frame queue overflows and says so"),
-    (f"forge@{ONSET}+{WINDOW}:steering=0.3", "forged in-range command with valid CRC/counter: "
-     "applied (needs SecOC, item 1); the real command fails the counter check"),
+    (f"forge@{ONSET}+{WINDOW}:steering=0.3", "forged in-range command with valid CRC/counter, "
+     "authentication off: applied; the real command fails the counter check"),
+    (f"forge@{ONSET}+{WINDOW}:steering=0.3" + AUTH_ON, "the same with SecOC on: the forgery "
+     "carries no valid MAC and is never applied; the real commands still pass (the forged "
+     "frame moves no counter): no missed command"),
+    (f"delay@{ONSET}+{WINDOW}:n=2" + AUTH_ON, "commands held back 2 samples with SecOC on: "
+     "each no longer matches the authenticator PDU of its sample and is rejected "
+     "(unauthenticated); commands missing, safe stop"),
     (f"forge@{ONSET}+{WINDOW}:speed=25", "forged 25 m/s: rejected by plausibility "
      "(speed range/step); real command fails the counter check: missed, safe stop"),
     (f"forge@{ONSET}+{WINDOW}:mode=0", "forged ControlMode OFF: not applied (mode_off); "
@@ -109,17 +122,21 @@ HEADER = ("| fault | expected | detected after [samples (ms)] | safe stop after 
 
 
 def measure(spec: str, expected: str = "", *, steps: int = STEPS) -> FaultRow:
-    """Run one fault (``""``: none) and measure it."""
-    faults = tuple(parse_faults(spec)) if spec else ()
+    """Run one fault (``""``: none; a ``AUTH_ON`` suffix: with SecOC) and measure it."""
+    fault_spec, auth = (spec.removesuffix(AUTH_ON), True) if spec.endswith(AUTH_ON) else (
+        spec, False)  # fmt: skip
+    faults = tuple(parse_faults(fault_spec)) if fault_spec else ()
     scenario = load_scenario(SCENARIO)
+    key = SecOCKey(TABLE_KEY, "the fault table's test key") if auth else None
     with tempfile.TemporaryDirectory() as tmp:
-        result = run_bench(scenario, LAW, BenchOptions(log_path=Path(tmp) / "bus.log",
-                                                       faults=faults), steps=steps)  # fmt: skip
+        options = BenchOptions(log_path=Path(tmp) / "bus.log", faults=faults, key=key)
+        result = run_bench(scenario, LAW, options, steps=steps)
     return _row(spec, expected, result, scenario.ts)
 
 
 def _row(spec: str, expected: str, result: BenchResult, ts: float) -> FaultRow:
-    onset = min((f.start for f in parse_faults(spec)), default=0) if spec else 0
+    fault_spec = spec.removesuffix(AUTH_ON)
+    onset = min((f.start for f in parse_faults(fault_spec)), default=0) if fault_spec else 0
     events = [(k, what) for k, what in result.gateway.events if k >= onset]
     detected = next((k - onset for k, what in events if what != "safe_stop"), None)
     stop = next((k - onset for k, what in events if what == "safe_stop"), None)

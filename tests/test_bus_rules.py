@@ -46,8 +46,8 @@ CODEC = Codec()
 COMMAND_ID = CODEC.message("ControlCommand").frame_id
 POSE_ID = CODEC.message("VehiclePose").frame_id
 BENCH_ID = CODEC.message("BenchControl").frame_id
-ANSWER_IDS = sorted(CODEC.message(n).frame_id for n in ("ControlCommand", "ControllerErrors",
-                                                       "ControllerSurfaces"))  # fmt: skip
+ANSWER_IDS = sorted(CODEC.message(n).frame_id for n in (
+    "ControlCommand", "ControlCommandAuth", "ControllerErrors", "ControllerSurfaces"))
 LIMITS = ResolvedLimits(max_steering=0.45, max_steering_rate=2.0, max_speed=5.0,
                         max_speed_rate=3.0)  # fmt: skip
 TS = 0.1
@@ -500,10 +500,16 @@ def test_no_bundled_scenario_trips_its_own_plausibility_limits(name: str) -> Non
     steering_max = scenario.plant.get("steering_max", BY_NAME["steering_max"].start)
     limits = ResolvedLimits.resolve(scenario.plausibility, speed_max=speed_max,
                                     steering_max=float(steering_max))  # fmt: skip
-    for law in ("lyapunov", "smc"):
+    # circuit_r30 drives 10 m/s, beyond the paper's gains (they limit-cycle there: README,
+    # "All laws on all scenarios"; the plant is right to reject their commands): the
+    # speed-scheduled presets are the laws that scenario is for.
+    laws = ("lyapunov-scheduled", "smc-scheduled") if name == "circuit_r30" else ("lyapunov",
+                                                                                 "smc")
+    for law in laws:
         columns = run_closed_loop(scenario, law, quantize=True).columns
         check = PlausibilityCheck(limits, scenario.ts)
-        last = Command(0.0, 0.0)
+        start = scenario.initial_pose()  # the gateway's first "previous command"
+        last = Command(start.steering_angle, start.speed)
         for steering, speed in zip(columns["steering_cmd"], columns["speed_cmd"], strict=True):
             applied, reasons = check.check(command(float(steering), float(speed)), last)
             assert reasons == [], (law, steering, speed, last)

@@ -40,7 +40,7 @@ def test_overrides_reach_the_run() -> None:
     ("spec", "message"),
     [
         (RunSpec("no_such_scenario", "lyapunov"), "unknown scenario"),
-        (RunSpec("paper", "no_such_law"), "unknown control law"),
+        (RunSpec("paper", "no_such_law"), "unknown law 'no_such_law'"),
         (RunSpec("paper", "lyapunov", gains={"k9": 1.0}), "unknown gain 'k9'"),
         (RunSpec("paper", "lyapunov", plant={"wheelbase": -1.0}), "wheelbase"),
     ],

@@ -83,7 +83,7 @@ def test_every_result_command_prints_one_json_document(
     info = _json(capsys, ["fmu", "info", "--json"])
     assert any(v["name"] == "seed" for v in info["variables"])
     plots = _json(capsys, ["plot", str(tmp_path / "sim"), "--json"])
-    assert len(plots["plots"]) == 2
+    assert len(plots["plots"]) == 1  # lyapunov: no sliding surfaces, no Fig. 12
 
 
 def test_quiet_prints_nothing(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
@@ -169,7 +169,8 @@ def test_run_json_records_provenance_and_replay_warns_on_another_dbc(
     info = json.loads((out / "run.json").read_text())
     prov = info["provenance"]
     dbc = hashlib.sha256((REPO / "dbc" / "canloop.dbc").read_bytes()).hexdigest()
-    assert prov["dbc_sha256"] == dbc and prov["fmu_guid"].startswith("{")
+    assert prov["dbc_sha256"] == dbc
+    assert all(token.startswith("{") for token in prov["fmu_guid"].values())
     assert set(prov["libraries"]) >= {"numpy", "fmpy", "python-can", "cantools"}
     assert prov["canloop_version"] and prov["platform"] and prov["python"]
     assert len(prov["fmu_source_sha256"]["fmi2"]) == 64
@@ -244,7 +245,8 @@ def _rendered_dom(page: Path, profile: Path) -> str:
 
 def test_run_report_opens_in_headless_chromium(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    assert main(["run", "--scenario", "paper", "--steps", "40", "-q", "-o", str(out)]) == 0
+    assert main(["run", "--scenario", "paper", "--law", "smc", "--steps", "40", "-q", "-o",
+                 str(out)]) == 0  # smc: both figures (Fig. 10/11 and the sliding surfaces)
     page = out / "report.html"
     assert 'data-images-loaded' not in page.read_text().split("<script>")[0]
     dom = _rendered_dom(page, tmp_path / "profile")

@@ -51,8 +51,12 @@ def canloop(*args: str) -> list[str]:
 
 
 def bench_args(steps: int, out: Path, *extra: str) -> list[str]:
+    """Authentication off: these checks attack the E2E, plausibility, flood and lifecycle rules
+    with can-utils (SecOC's own rejection of forged and replayed frames: tests/test_secoc.py,
+    tests/test_bench_auth.py and the fault table's [auth on] rows)."""
     return ["--scenario", SCENARIO, "--law", "lyapunov", "--steps", str(steps), "--no-plots",
-            "--interface", "socketcan", "--channel", CHANNEL, "-o", str(out), *extra]  # fmt: skip
+            "--interface", "socketcan", "--channel", CHANNEL, "--auth", "off", "-o", str(out),
+            *extra]  # fmt: skip
 
 
 def realtime(rate: float) -> list[str]:
@@ -181,8 +185,8 @@ def check_kill_plant(work: Path) -> dict[str, object]:
     with can.Bus(interface="socketcan", channel=CHANNEL,
                  can_filters=[{"can_id": COMMAND_ID, "can_mask": 0x7FF}]) as bus:  # fmt: skip
         controller = subprocess.Popen(canloop("controller", "--law", "lyapunov", "--interface",
-                                              "socketcan", "--channel", CHANNEL,
-                                              "--plant-timeout", repr(PLANT_TIMEOUT)),
+                                              "socketcan", "--channel", CHANNEL, "--auth",
+                                              "off", "--plant-timeout", repr(PLANT_TIMEOUT)),
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                       text=True)  # fmt: skip
         assert controller.stdout is not None

@@ -73,8 +73,6 @@ def _main(args: argparse.Namespace) -> int:
     interface, channel = resolve_bus_config(args.interface, args.channel)
     if interface == "virtual":
         raise CanloopError("the virtual interface is in-process only; use `canloop run`")
-    key = resolve_auth(args.auth, args.key_file, default_on=True)
-    codec = Codec(authenticator=None if key is None else Authenticator(key))
     if args.stale_after is not None and args.stale_after <= 0:
         raise CanloopError("--stale-after must be positive")
     if args.plant_timeout <= 0:
@@ -83,6 +81,8 @@ def _main(args: argparse.Namespace) -> int:
         faults = parse_faults(args.faults) if args.faults else []
     except ValueError as error:
         raise CanloopError(f"--faults: {error}") from None
+    key = resolve_auth(args.auth, args.key_file, default_on=True)
+    codec = Codec(authenticator=None if key is None else Authenticator(key))
     bus = open_node_bus(interface, channel, receives="Controller", bitrate=args.bitrate,
                         fd=args.fd)  # fmt: skip
     io = bus

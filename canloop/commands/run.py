@@ -124,7 +124,7 @@ def run_bench_command(args: argparse.Namespace) -> int:
             raise CanloopError(f"{aborted} (partial run and bus log in {folder})") from None
         except ValueError as error:
             raise CanloopError(str(error)) from None
-        announce_partial(result.run.completed)
+        announce_partial(result.status != "interrupted")
         write_run(folder, result.run, plots=not args.no_plots,
                   extra={"bench.json": result.summary()})
     mode = "lockstep" if args.mode == "lockstep" else "real time"
