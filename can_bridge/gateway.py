@@ -39,6 +39,7 @@ from can_bridge.codec import (
     SampleKind,
     sample_counter,
 )
+from can_bridge.codec.e2e import COUNTER_MODULUS
 from can_bridge.plausibility import PlausibilityCheck
 from core.loop import PlantLike, log_row
 from core.reference import ReferenceTrajectory
@@ -64,6 +65,9 @@ class GatewayStats:
     samples: int = 0
     missed_commands: int = 0
     implausible_commands: int = 0
+    #: real time: valid commands whose alive counter answers none of the last
+    #: ``stale_samples`` samples (an old or a not-yet-published one): never applied
+    untied_commands: int = 0
     controller_safe_stops: int = 0
     safe_stop_at: float | None = None
     safe_stop_reason: str = ""
@@ -187,6 +191,13 @@ class PlantGateway(can.Listener):
                 now - received.arrival > self.stale_samples * self.period
             )
             if stale:
+                received = None
+            elif received is not None and received is not self._last_used and (
+                (c - received.counter) % COUNTER_MODULUS > self.stale_samples
+            ):  # its counter ties it to no sample of the last stale_samples (E2E, item 2)
+                self.stats.untied_commands += 1
+                self.stats.events.append((k, "untied"))
+                self._last_used = received
                 received = None
         diagnostics = self.diagnostics.get(c) if received is None else (
             self.diagnostics.get(received.counter))  # fmt: skip

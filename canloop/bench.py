@@ -143,6 +143,7 @@ class BenchResult:
             "frames_logged": self.frames_logged,
             "samples": g.samples,
             "missed_commands": g.missed_commands,
+            "untied_commands": g.untied_commands,
             "plant_safe_stop_at": g.safe_stop_at,
             "plant_safe_stop_reason": g.safe_stop_reason,
             "controller_safe_stop_commands": g.controller_safe_stops,

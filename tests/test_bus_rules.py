@@ -155,6 +155,34 @@ def test_realtime_staleness_counts_run_periods_not_the_scenario_ts() -> None:
         gateway.plant.close()
 
 
+def test_realtime_commands_are_tied_to_the_samples_they_answer() -> None:
+    """A fresh, E2E-valid command whose counter answers none of the last 3 samples (here the
+    receiver's first frame, which any counter passes) is not applied; one that answers the
+    current sample is."""
+    gateway, _ = _gateway(period=0.1)
+    try:
+        for k in range(6):
+            gateway.publish(k, k * 0.1)
+            if k < 5:
+                gateway.advance(k, lockstep=False, now=k * 0.1 + 0.05)
+        _answer(gateway, 1, command(0.05, 1.0), arrival=0.55)  # counter of sample 1, at 5
+        missed = gateway.stats.missed_commands
+        gateway.advance(5, lockstep=False, now=0.56)
+        assert gateway.stats.untied_commands == 1
+        assert gateway.stats.missed_commands == missed + 1
+        assert (5, "untied") in gateway.stats.events
+    finally:
+        gateway.plant.close()
+    tied, _ = _gateway(period=0.1)
+    try:
+        tied.publish(0, 0.0)
+        _answer(tied, 0, command(0.05, 1.0), arrival=0.01)
+        tied.advance(0, lockstep=False, now=0.02)
+        assert tied.stats.untied_commands == 0 and tied.stats.missed_commands == 0
+    finally:
+        tied.plant.close()
+
+
 # ---------------------------------------------------------------- plausibility
 
 

@@ -161,3 +161,19 @@ def test_sliding_surface_plots_only_for_laws_that_have_them(tmp_path: Path) -> N
                  "-o", str(cmp)]) == 0  # fmt: skip
     assert (cmp / "plots" / "sliding_surfaces.png").is_file()
     assert "| metric | unit | lqr | smc | mpc |" in (cmp / "comparison.md").read_text()
+
+
+def test_laws_json_lists_every_law_with_gains_units_and_defaults(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import json
+
+    from controllers.registry import LAWS
+
+    assert main(["laws", "--json"]) == 0
+    laws = {entry["law"]: entry for entry in json.loads(capsys.readouterr().out)["laws"]}
+    assert set(LAWS) <= set(laws)
+    gains = {row["name"]: row for row in laws["lyapunov"]["gains"]}
+    assert gains["k1"]["default"] == 0.9 and gains["k1"]["unit"] == "1/s"
+    options = {row["name"]: row for row in laws["smc"]["options"]}
+    assert set(options["eq24_reading"]["choices"]) == {"printed", "reaching_law"}

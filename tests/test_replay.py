@@ -510,7 +510,9 @@ def test_timed_replay_onto_a_bus_reaches_a_live_controller() -> None:
     worker.start()
     try:
         frames = read_log(log).frames
-        captured = replay_onto(frames, player, capture, speed=20.0, settle_quiet=0.3)
+        # 5x real time and 2 s of quiet before the capture ends: margins that hold on a loaded
+        # 2-core machine (the answers are matched by counter, not by arrival time)
+        captured = replay_onto(frames, player, capture, speed=5.0, settle_quiet=2.0)
     finally:
         stop.set()
         worker.join(5.0)

@@ -5,6 +5,7 @@ accept. Installed plug-ins (entry-point group ``canloop.laws``) are listed too."
 from __future__ import annotations
 
 import argparse
+import json
 import math
 
 from canloop.laws import law_argument
@@ -14,6 +15,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("laws", help="list the control laws, their gains and options",
                                    description=__doc__)
     parser.add_argument("law", nargs="?", type=law_argument, help="one law only")
+    parser.add_argument("--json", action="store_true", help="print one JSON document")
     parser.set_defaults(func=_main)
 
 
@@ -48,6 +50,14 @@ def _main(args: argparse.Namespace) -> int:
             resolve_law(name)
             if name not in names:
                 names.append(name)
+    if args.json:
+        laws = []
+        for law in names:
+            info = law_info(law)
+            laws.append({"law": law, "summary": info.summary, "plugin": info.plugin,
+                         **parameter_table(law)})  # fmt: skip
+        print(json.dumps({"laws": laws}, indent=2, default=str))
+        return 0
     for law in names:
         info = law_info(law)
         origin = f" [plug-in {info.plugin}]" if info.plugin else ""
