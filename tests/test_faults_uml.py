@@ -108,7 +108,9 @@ def test_forged_commands_are_never_applied(guest: dict[str, dict]) -> None:
     # frames land after the run's last sample, so "read" is most of "sent", not all of it.
     refused = summary["implausible_commands"] + summary["plant_rejections"]["counter"]
     assert refused >= check["forged_sent"] // 2
-    assert summary["missed_commands"] == 0
+    # a real command is lost only where a forgery won the race for the next counter (then
+    # plausibility refused it): without SecOC (off here) nothing else can tell them apart
+    assert summary["missed_commands"] <= summary["implausible_commands"]
 
 
 def test_stale_answers_of_a_frozen_controller_are_not_applied(guest: dict[str, dict]) -> None:
