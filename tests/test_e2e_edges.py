@@ -202,3 +202,24 @@ def test_every_step_from_every_counter() -> None:
         assert tracker.check(0, received) is expected
         assert tracker.last_valid(0) == (last if expected in (S.REPEATED, S.WRONG_SEQUENCE)
                                          else received)  # fmt: skip
+
+
+def test_counter_16_after_15_is_out_of_range_not_the_next_frame() -> None:
+    tracker = CounterTracker()
+    tracker.check(1, 15)
+    with pytest.raises(ValueError, match=r"^alive counter 16 is outside 0\.\.15$"):
+        tracker.check(1, 16)  # 16 - 15 = 1: the in-sequence shortcut must check the range
+
+
+def test_an_accepted_frame_clears_the_candidate_chain() -> None:
+    """After a frame accepted with a gap or a resync, a wrong frame with counter 0 starts a new
+    chain of one (the cleared chain's tail must not make 0 look like its continuation)."""
+    gap = CounterTracker(max_delta=2, sync_frames=1)
+    assert run(gap, [5, 12, 7, 0]) == [S.INITIAL, S.WRONG_SEQUENCE, S.OK_SOME_LOST,
+                                       S.WRONG_SEQUENCE]  # fmt: skip
+    resync = CounterTracker(sync_frames=1)
+    assert run(resync, [5, 12, 13, 0]) == [S.INITIAL, S.WRONG_SEQUENCE, S.RESYNC,
+                                           S.WRONG_SEQUENCE]  # fmt: skip
+    in_sequence = CounterTracker(sync_frames=1)
+    assert run(in_sequence, [5, 12, 6, 0]) == [S.INITIAL, S.WRONG_SEQUENCE, S.OK,
+                                               S.WRONG_SEQUENCE]  # fmt: skip
