@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+from controllers.validation import check_positive
 from core.controller import INTERNAL_KEYS
 from core.error_model import TrackingError
 from core.status import ControllerStatus
@@ -51,3 +52,28 @@ def internals_record(
     """INTERNAL_KEYS of a law without sliding surfaces (s1 = s2 = 0)."""
     return {"xe": error.xe, "ye": error.ye, "theta_e": error.theta_e, "s1": 0.0, "s2": 0.0,
             "omega_cmd": omega_cmd, "v_cmd": v_cmd, "status": float(int(status))}  # fmt: skip
+
+
+class BaselineLaw:
+    """Construction, reset and internals of a baseline law: ``gains_type`` and
+    ``options_type`` (class attributes) give the defaults; the law writes ``_internals``."""
+
+    law: str
+    gains_type: type
+    options_type: type
+
+    def __init__(self, wheelbase: float = 1.794, gains: object | None = None,
+                 options: object | None = None) -> None:  # fmt: skip
+        self.wheelbase = check_positive("wheelbase", wheelbase)
+        self.gains = gains if gains is not None else self.gains_type()
+        self.options = options if options is not None else self.options_type()
+        self._internals = zero_internals()
+
+    def reset(self) -> None:
+        """Forget the last step's logged internals."""
+        self._internals = zero_internals()
+
+    @property
+    def internals(self) -> dict[str, float]:
+        """Reference-frame errors, s1 = s2 = 0, omega_cmd, v_cmd, status."""
+        return dict(self._internals)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.common import clip_steering, internals_record, speed_command, zero_internals
+from controllers.common import BaselineLaw, clip_steering, internals_record, speed_command
 from controllers.geometry import CURVATURE_SPEED_MIN, reference_curvature
 from controllers.parameters import param
 from controllers.steering import DEFAULT_STEERING_MAX
@@ -126,7 +126,7 @@ def feedforward_steering(reference: ReferenceSample, wheelbase: float) -> tuple[
     return phi_ff, wheelbase * kappa_dot / (1.0 + (wheelbase * kappa) ** 2)
 
 
-class LqrController:
+class LqrController(BaselineLaw):
     """Speed-scheduled discrete LQR on (ye, theta_e, phi - phi_ff), steering lag modelled."""
 
     law = "lqr"
@@ -139,20 +139,9 @@ class LqrController:
         gains: LqrGains | None = None,
         options: LqrOptions | None = None,
     ) -> None:
-        self.wheelbase = check_positive("wheelbase", wheelbase)
-        self.gains = gains if gains is not None else LqrGains()
-        self.options = options if options is not None else LqrOptions()
+        super().__init__(wheelbase, gains, options)
         self._schedules: dict[tuple[int, float], np.ndarray] = {}
-        self._internals = zero_internals()
 
-    def reset(self) -> None:
-        """Forget the last step (the gain tables are kept: they depend on Ts only)."""
-        self._internals = zero_internals()
-
-    @property
-    def internals(self) -> dict[str, float]:
-        """Reference-frame errors, s1 = s2 = 0, omega_cmd, v_cmd, status."""
-        return dict(self._internals)
 
     def gain_at(self, speed: float, ts: float) -> np.ndarray:
         """K(v): linear interpolation between the two neighbouring grid speeds (0.5 m/s

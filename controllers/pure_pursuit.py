@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controllers.common import clip_steering, internals_record, speed_command, zero_internals
+from controllers.common import BaselineLaw, clip_steering, internals_record, speed_command
 from controllers.geometry import point_ahead, project
 from controllers.parameters import param
 from controllers.steering import DEFAULT_STEERING_MAX
@@ -76,32 +76,12 @@ def pure_pursuit_curvature(goal_x: float, goal_y: float) -> float:
     return 2.0 * goal_y / distance_sq
 
 
-class PurePursuitController:
+class PurePursuitController(BaselineLaw):
     """Pure pursuit (Coulter 1992), speed-dependent look-ahead; shared speed loop."""
 
     law = "pure_pursuit"
     gains_type = PurePursuitGains
     options_type = PurePursuitOptions
-
-    def __init__(
-        self,
-        wheelbase: float = 1.794,
-        gains: PurePursuitGains | None = None,
-        options: PurePursuitOptions | None = None,
-    ) -> None:
-        self.wheelbase = check_positive("wheelbase", wheelbase)
-        self.gains = gains if gains is not None else PurePursuitGains()
-        self.options = options if options is not None else PurePursuitOptions()
-        self._internals = zero_internals()
-
-    def reset(self) -> None:
-        """No memory besides the logged internals."""
-        self._internals = zero_internals()
-
-    @property
-    def internals(self) -> dict[str, float]:
-        """Reference-frame errors, s1 = s2 = 0, omega_cmd, v_cmd, status."""
-        return dict(self._internals)
 
     def lookahead(self, speed: float) -> float:
         """L_d [m] at the measured speed."""

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controllers.common import clip_steering, internals_record, speed_command, zero_internals
+from controllers.common import BaselineLaw, clip_steering, internals_record, speed_command
 from controllers.geometry import project, reference_curvature
 from controllers.parameters import param
 from controllers.steering import DEFAULT_STEERING_MAX
@@ -96,32 +96,12 @@ def stanley_steering(
     return heading_error - math.atan(gains.k * cross_track / (gains.k_soft + abs(speed)))
 
 
-class StanleyController:
+class StanleyController(BaselineLaw):
     """Stanley (Thrun et al. 2006): front-axle cross-track error with the soft gain."""
 
     law = "stanley"
     gains_type = StanleyGains
     options_type = StanleyOptions
-
-    def __init__(
-        self,
-        wheelbase: float = 1.794,
-        gains: StanleyGains | None = None,
-        options: StanleyOptions | None = None,
-    ) -> None:
-        self.wheelbase = check_positive("wheelbase", wheelbase)
-        self.gains = gains if gains is not None else StanleyGains()
-        self.options = options if options is not None else StanleyOptions()
-        self._internals = zero_internals()
-
-    def reset(self) -> None:
-        """No memory besides the logged internals."""
-        self._internals = zero_internals()
-
-    @property
-    def internals(self) -> dict[str, float]:
-        """Reference-frame errors, s1 = s2 = 0, omega_cmd, v_cmd, status."""
-        return dict(self._internals)
 
     def step(self, measurement: VehiclePose, reference: ReferenceSample, dt: float) -> Command:
         """One sample: front-axle projection -> Stanley's law -> clip; speed loop."""
