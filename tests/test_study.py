@@ -297,9 +297,14 @@ def _kill_one_busy_worker(folder: Path, outcome: list) -> threading.Thread:
     import multiprocessing
 
     spec = load_spec(folder / "kill.toml")
-    thread = threading.Thread(target=lambda: outcome.append(
-        run_study(spec, folder / "out", LocalPool(2, retries=spec.retries), progress=False,
-                  report=False, flush_rows=1)))
+    def target() -> None:
+        try:
+            outcome.append(run_study(spec, folder / "out", LocalPool(2, retries=spec.retries),
+                                     progress=False, report=False, flush_rows=1))
+        except BaseException as error:  # reported by the test, not lost
+            outcome.append(error)
+
+    thread = threading.Thread(target=target)
     thread.start()
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
@@ -310,6 +315,7 @@ def _kill_one_busy_worker(folder: Path, outcome: list) -> threading.Thread:
             break
         time.sleep(0.005)
     thread.join(timeout=120)
+    assert outcome and not isinstance(outcome[0], BaseException), outcome
     return thread
 
 
@@ -341,6 +347,25 @@ def test_a_cell_whose_worker_keeps_dying_is_recorded_failed(tmp_path: Path) -> N
     assert len(rows) == 30  # nothing lost
     dead = [r for r in rows if r["status"] != "ok"]
     assert len(dead) == 1 and dead[0]["error"].startswith("worker died (exit code -9)")
+
+
+def test_a_worker_that_dies_between_cells_is_replaced_with_no_cell_lost(tmp_path: Path) -> None:
+    """Killed while idle (its row sent, the next cell not yet received): the parent's send
+    fails, the cell goes back to the queue with its attempt count unchanged."""
+    import multiprocessing
+
+    from canloop.study.backends import StopFlag
+
+    spec = load_spec(write_spec(tmp_path, KILL_SPEC.format(retries=0).replace(
+        "seeds = 30", "seeds = 3").replace("steps = 300", "steps = 20"), "idle.toml"))
+    rows = LocalPool(1, retries=0, prefetch=1).run(spec.cells, StopFlag())
+    got = [next(rows)]  # the generator is suspended: the worker waits for its next cell
+    (worker,) = multiprocessing.active_children()
+    os.kill(worker.pid, signal.SIGKILL)
+    worker.join(10)
+    got.extend(rows)
+    assert sorted(r["cell_id"] for r in got) == sorted(c.cell_id for c in spec.cells)
+    assert all(r["status"] == "ok" and r["attempts"] == 1 for r in got)
 
 
 # ---------------------------------------------------------------- interruption and resume

@@ -70,6 +70,12 @@ class LocalPool:
         child.close()
         return process, parent
 
+    def _replace(self, workers: list[tuple[Any, Connection]], slot: int) -> None:
+        process, connection = workers[slot]
+        process.join(1.0)
+        connection.close()
+        workers[slot] = self._start()
+
     def run(self, cells: Sequence[Cell], stop: StopFlag) -> Iterator[dict[str, Any]]:
         pending: deque[tuple[Cell, int]] = deque((cell, 1) for cell in cells)
         workers = [self._start() for _ in range(min(self.jobs, len(cells)))]
@@ -81,20 +87,24 @@ class LocalPool:
                 for slot, (_, connection) in enumerate(workers):
                     while len(busy[slot]) < self.prefetch and pending and not stop:
                         cell, attempt = pending.popleft()
-                        connection.send((cell.as_dict(), attempt))
+                        try:
+                            connection.send((cell.as_dict(), attempt))
+                        except OSError:  # the worker died between cells: restarted below
+                            pending.appendleft((cell, attempt))
+                            break
                         busy[slot].append((cell, attempt))
-                if not any(busy.values()):
+                if not any(busy.values()) and (stop or not pending):
                     return
                 waitables: list[Any] = []
-                for slot, queue in busy.items():
-                    if queue:
-                        process, connection = workers[slot]
-                        waitables.extend((connection, process.sentinel))
+                for process, connection in workers:
+                    waitables.extend((connection, process.sentinel))
                 ready = wait(waitables, timeout=0.5)
                 for slot, queue in busy.items():
-                    if not queue:
-                        continue
                     process, connection = workers[slot]
+                    if not queue:
+                        if process.sentinel in ready or not process.is_alive():
+                            self._replace(workers, slot)  # died idle: nothing to retry
+                        continue
                     if connection in ready:
                         try:
                             row = connection.recv()
@@ -105,9 +115,7 @@ class LocalPool:
                             yield row
                             continue
                     if process.sentinel in ready or not process.is_alive():
-                        process.join(1.0)
-                        connection.close()
-                        workers[slot] = self._start()
+                        self._replace(workers, slot)
                         (cell, attempt), *queued = queue
                         queue.clear()
                         pending.extendleft(reversed(queued))  # never started: same attempt
@@ -178,6 +186,12 @@ class DaskBackend:
             raise CanloopError(f"cannot reach the Dask scheduler at {address} within "
                                f"{self.timeout:g} s ({type(error).__name__})") from None
         return client, cluster
+
+    def _replace(self, workers: list[tuple[Any, Connection]], slot: int) -> None:
+        process, connection = workers[slot]
+        process.join(1.0)
+        connection.close()
+        workers[slot] = self._start()
 
     def run(self, cells: Sequence[Cell], stop: StopFlag) -> Iterator[dict[str, Any]]:
         from dask.distributed import as_completed
