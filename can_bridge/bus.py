@@ -11,15 +11,15 @@ becomes one CanloopError line.
 
 from __future__ import annotations
 
-import copy
 import itertools
 import queue
 import time
 from typing import Any
 
 import can
-from can.interfaces.virtual import VirtualBus
+from can.interfaces.virtual import VirtualBus, channels_lock
 
+from can_bridge.codec.frame import copy_frame
 from core.errors import CanloopError
 
 #: Interfaces the bench refuses: udp_multicast would put bench traffic on the network.
@@ -38,21 +38,44 @@ def private_virtual_channel(prefix: str = "canloop") -> str:
     return f"{prefix}-{next(_virtual_ids)}"
 
 
+class FrameQueue(queue.SimpleQueue):  # type: ignore[type-arg]
+    """A receive queue: CPython's C-implemented ``SimpleQueue`` (no Python-level lock or
+    condition per put/get, unlike ``queue.Queue``) with ``queue.Queue``'s bound: when
+    ``maxsize`` frames wait, ``put_nowait`` raises ``queue.Full`` (the sender counts a drop).
+    ``accepts``: the bus's receive filter, applied on delivery; ``dropped``: frames lost."""
+
+    def __init__(self, maxsize: int = 0) -> None:
+        super().__init__()
+        self.maxsize = maxsize
+        self.dropped = 0
+        self.accepts: Any = None
+
+    def put_nowait(self, item: can.Message) -> None:  # type: ignore[override]
+        if 0 < self.maxsize <= self.qsize():
+            raise queue.Full
+        self.put(item)
+
+
 class SharedFrameVirtualBus(VirtualBus):
     """python-can's ``virtual`` bus, delivering shallow copies of each frame.
 
     ``VirtualBus.send`` deep-copies every frame once per receiver (5 us each, the largest
     single cost of an in-process lockstep step). The bench never mutates a frame's data after
     sending it, so receivers may share the payload; timestamp, channel and is_rx stay per
-    receiver, exactly as in ``VirtualBus``. Interoperates with plain virtual buses on the
-    same channel.
+    receiver, exactly as in ``VirtualBus``. Its receive queue is a ``FrameQueue``.
+    Interoperates with plain virtual buses on the same channel.
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
+        plain = self.queue
+        fast = FrameQueue(plain.maxsize)
+        with channels_lock:  # swap python-can's queue.Queue for ours, in place
+            self.channel[self.channel.index(plain)] = fast
+        self.queue = fast  # type: ignore[assignment]
         # receive filters act on delivery, as SocketCAN's do in the kernel: a frame this bus
         # does not accept never takes a place in its (bounded) queue
-        self.queue.accepts = self._accepts  # type: ignore[attr-defined]
+        fast.accepts = self._accepts
 
     def _apply_filters(self, filters: Any) -> None:
         """Also keep exact-id filters (standard ids, full mask: the bench's) as a set, so the
@@ -87,20 +110,27 @@ class SharedFrameVirtualBus(VirtualBus):
         self._check_if_open()
         timestamp = msg.timestamp if self.preserve_timestamps else time.time()
         all_sent = True
+        own = self.queue
         for bus_queue in self.channel:
-            if bus_queue is self.queue and not self.receive_own_messages:
+            if bus_queue is own and not self.receive_own_messages:
                 continue
             accepts = getattr(bus_queue, "accepts", None)
             if accepts is not None and not accepts(msg):
                 continue
-            msg_copy = copy.copy(msg)
+            msg_copy = copy_frame(msg)
             msg_copy.timestamp = timestamp
             msg_copy.channel = self.channel_id
-            msg_copy.is_rx = bus_queue is not self.queue
-            if bus_queue.maxsize > 0:  # bounded (the bench's buses): a full receiver drops
+            msg_copy.is_rx = bus_queue is not own
+            if bus_queue.__class__ is FrameQueue:  # ours: put, unless full (counted drop)
+                if 0 < bus_queue.maxsize <= bus_queue.qsize():
+                    bus_queue.dropped += 1  # like a CAN controller's overrun: sender unaware
+                else:
+                    bus_queue.put(msg_copy)
+                continue
+            if bus_queue.maxsize > 0:  # another bounded queue: a full receiver drops
                 try:
                     bus_queue.put_nowait(msg_copy)
-                except queue.Full:  # like a CAN controller's overrun: counted, sender unaware
+                except queue.Full:
                     bus_queue.dropped = getattr(bus_queue, "dropped", 0) + 1  # type: ignore[attr-defined]
                 continue
             try:

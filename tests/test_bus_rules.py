@@ -79,6 +79,35 @@ def test_receive_filters_come_from_the_dbc_receivers() -> None:
         receive_filters("NoSuchNode")
 
 
+
+def test_bench_virtual_bus_interoperates_with_python_can_s_and_blocks_across_threads() -> None:
+    """The bench's virtual bus (C queue) and python-can's own VirtualBus share a channel both
+    ways; a blocking receive in another thread wakes on a frame and times out without one."""
+    import threading
+
+    from can.interfaces.virtual import VirtualBus
+
+    channel = "rules-interop"
+    ours, theirs = open_bus("virtual", channel), VirtualBus(channel=channel)
+    try:
+        frame = CODEC.encode_command(Command(0.1, 1.0), ControlMode.TRACKING, 0)
+        ours.send(frame)
+        got = theirs.recv(1.0)
+        assert got is not None and got.data == frame.data and got.is_rx
+        theirs.send(frame)
+        got = ours.recv(1.0)
+        assert got is not None and got.arbitration_id == COMMAND_ID and got.channel == channel
+        assert ours.recv(0.01) is None
+        received: list[can.Message | None] = []
+        waiter = threading.Thread(target=lambda: received.append(ours.recv(30.0)))
+        waiter.start()
+        theirs.send(frame)
+        waiter.join(30.0)
+        assert received and received[0] is not None and received[0].data == frame.data
+    finally:
+        ours.shutdown()
+        theirs.shutdown()
+
 def test_virtual_node_bus_never_queues_a_foreign_id() -> None:
     channel = "rules-filter"
     sender = open_bus("virtual", channel)

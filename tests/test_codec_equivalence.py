@@ -395,6 +395,26 @@ def test_fast_frames_equal_constructed_frames() -> None:
         assert type(getattr(fast, slot)) is type(getattr(built, slot)), slot
 
 
+
+@pytest.mark.parametrize("frame", [
+    can.Message(timestamp=2.5, arbitration_id=0x110, is_extended_id=False, dlc=8,
+                data=bytes(range(8)), channel="vcan0", is_rx=False),
+    can.Message(arbitration_id=0x1ABCDEF, is_extended_id=True, is_fd=True, bitrate_switch=True,
+                error_state_indicator=True, data=bytes(range(12))),
+    can.Message(arbitration_id=0x7FF, is_extended_id=False, is_remote_frame=True, dlc=3),
+    can.Message(is_error_frame=True, arbitration_id=0x20000004, dlc=8, data=bytes(8)),
+])  # fmt: skip
+def test_fast_frame_copy_equals_copy_copy(frame: can.Message) -> None:
+    import copy
+
+    from can_bridge.codec.frame import KNOWN_SLOTS, copy_frame
+
+    fast, slow = copy_frame(frame), copy.copy(frame)
+    assert fast is not frame and fast.data is frame.data  # shallow: the payload is shared
+    for slot in KNOWN_SLOTS - {"__weakref__"}:
+        assert getattr(fast, slot) == getattr(slow, slot), slot
+        assert type(getattr(fast, slot)) is type(getattr(slow, slot)), slot
+
 _MIXED = cantools.database.load_string('''VERSION ""
 BU_: A
 BO_ 100 M: 8 A

@@ -9,6 +9,8 @@ to the constructor); a test holds both ways equal attribute by attribute.
 
 from __future__ import annotations
 
+import copy
+
 import can
 
 KNOWN_SLOTS = frozenset({
@@ -49,3 +51,26 @@ def _constructed_frame(arbitration_id: int, dlc: int, payload: bytes,
 
 FAST = frozenset(getattr(can.Message, "__slots__", ())) == KNOWN_SLOTS
 new_frame = _new_frame if FAST else _constructed_frame
+
+
+def _copied_frame(msg: can.Message) -> can.Message:
+    """A shallow copy of ``msg`` (the payload shared), as ``copy.copy`` makes it."""
+    frame = _new(_Message)
+    frame.timestamp = msg.timestamp
+    frame.arbitration_id = msg.arbitration_id
+    frame.is_extended_id = msg.is_extended_id
+    frame.is_remote_frame = msg.is_remote_frame
+    frame.is_error_frame = msg.is_error_frame
+    frame.channel = msg.channel
+    frame.is_fd = msg.is_fd
+    frame.is_rx = msg.is_rx
+    frame.bitrate_switch = msg.bitrate_switch
+    frame.error_state_indicator = msg.error_state_indicator
+    frame.data = msg.data
+    frame.dlc = msg.dlc
+    return frame
+
+
+copy_frame = _copied_frame if FAST else copy.copy
+"""A shallow copy of a frame: slot by slot when ``can.Message`` has the known slots (about
+four times faster than ``copy.copy``, which goes through ``__reduce_ex__``)."""
