@@ -5,13 +5,13 @@ defect, never raised (the caller says what it cannot trust).
 
 from __future__ import annotations
 
-import io
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import can
 
+from can_bridge.candump import read_text
 from core.errors import CanloopError
 
 TEXT_CANDUMP_SUFFIX = ".log"
@@ -44,14 +44,9 @@ class LogFrames:
             kept.append(detail)
 
 
-def _parse_candump_line(line: str) -> can.Message | None:
-    """One candump -L line through python-can's own parser (None for a blank line)."""
-    messages = list(can.io.CanutilsLogReader(io.StringIO(line)))
-    return messages[0] if messages else None
-
-
 def _read_candump(path: Path, log: LogFrames) -> None:
-    """candump text: python-can's reader, line by line after the first bad line."""
+    """candump text (``candump.read_text``: python-can's frames, faster); a line python-can
+    cannot read is counted and skipped."""
     try:
         text = path.read_text(encoding="ascii")
     except UnicodeDecodeError as error:
@@ -59,18 +54,10 @@ def _read_candump(path: Path, log: LogFrames) -> None:
         return
     except OSError as error:
         raise CanloopError(f"{path}: cannot read ({error.strerror or error})") from None
-    try:  # fast path: the whole file at once
-        log.frames.extend(can.io.CanutilsLogReader(io.StringIO(text)))
-    except (ValueError, IndexError):
-        log.frames.clear()
-        for number, line in enumerate(text.splitlines(), start=1):
-            try:
-                message = _parse_candump_line(line)
-            except (ValueError, IndexError) as error:
-                log.note(ReadDefect.CORRUPT_LINE, f"line {number}: {line[:60]!r} ({error})")
-                continue
-            if message is not None:
-                log.frames.append(message)
+    frames, errors = read_text(text)
+    log.frames.extend(frames)
+    for number, line, error in errors:
+        log.note(ReadDefect.CORRUPT_LINE, f"line {number}: {line[:60]!r} ({error})")
     if text and not text.endswith("\n"):
         lines = text.count("\n") + 1
         log.note(ReadDefect.TRUNCATED, f"line {lines} (the last) has no end of line")

@@ -74,3 +74,33 @@ def _copied_frame(msg: can.Message) -> can.Message:
 copy_frame = _copied_frame if FAST else copy.copy
 """A shallow copy of a frame: slot by slot when ``can.Message`` has the known slots (about
 four times faster than ``copy.copy``, which goes through ``__reduce_ex__``)."""
+
+
+def _read_frame(arbitration_id: int, dlc: int, payload: bytearray, timestamp: float,
+                channel: str | int, is_rx: bool) -> can.Message:  # fmt: skip
+    """A classic 11-bit data frame as python-can's candump reader builds it (``can.Message``
+    with these arguments, ``payload`` kept as the frame's data)."""
+    frame = _new(_Message)
+    frame.timestamp = timestamp
+    frame.arbitration_id = arbitration_id
+    frame.is_extended_id = False
+    frame.is_remote_frame = False
+    frame.is_error_frame = False
+    frame.channel = channel
+    frame.is_fd = False
+    frame.is_rx = is_rx
+    frame.bitrate_switch = False
+    frame.error_state_indicator = False
+    frame.data = payload
+    frame.dlc = dlc
+    return frame
+
+
+def _constructed_read_frame(arbitration_id: int, dlc: int, payload: bytearray, timestamp: float,
+                            channel: str | int, is_rx: bool) -> can.Message:  # fmt: skip
+    return can.Message(timestamp=timestamp, arbitration_id=arbitration_id, is_extended_id=False,
+                       is_remote_frame=False, is_fd=False, is_rx=is_rx, bitrate_switch=False,
+                       error_state_indicator=False, dlc=dlc, data=payload, channel=channel)
+
+
+read_frame = _read_frame if FAST else _constructed_read_frame
