@@ -114,13 +114,18 @@ class PlantGateway(can.Listener):
         self._since_valid = 0
         self._safe_stop = False
         self._published: tuple[VehiclePose, VehiclePose, ReferenceSample] | None = None
+        self._prepared: tuple[int, tuple[VehiclePose, VehiclePose, ReferenceSample],
+                              tuple[can.Message, ...]] | None = None  # fmt: skip
         self._rejected_seen = 0
 
     # --- sample k out ------------------------------------------------------------------------
 
-    def publish(self, k: int, timestamp: float) -> None:
-        """Send the heartbeat (with its SecOC authenticator PDU if the codec has a key), pose
-        and reference frames of sample k."""
+    def prepare(self, k: int) -> None:
+        """Read the plant and encode the frames of sample k now, to be sent by ``publish(k)``.
+
+        Between ``advance(k - 1)`` and ``publish(k)`` the plant does not move, so the frames
+        are the same whenever they are built; a real-time loop builds them while it waits for
+        the tick, so that at the tick only the sending remains (what a HIL bench does)."""
         c = sample_counter(k)
         truth = self.plant.truth()
         pose_frames = self.codec.encode_pose(self.plant.measurement(), c)
@@ -129,12 +134,24 @@ class PlantGateway(can.Listener):
         measured = self.codec.decode_own(SampleKind.POSE, pose_frames)
         reference = self.codec.decode_own(SampleKind.REFERENCE, ref_frames)
         assert isinstance(measured, VehiclePose) and isinstance(reference, ReferenceSample)
-        self._published = (truth, measured, reference)
+        frames = (bench, *self.codec.secure(bench, k), *pose_frames, *ref_frames)
+        self._prepared = (k, (truth, measured, reference), frames)
+
+    def publish(self, k: int, timestamp: float) -> None:
+        """Send the heartbeat (with its SecOC authenticator PDU if the codec has a key), pose
+        and reference frames of sample k (built by ``prepare(k)`` if it ran, else now)."""
+        if self._prepared is None or self._prepared[0] != k:
+            self.prepare(k)
+        assert self._prepared is not None
+        _, self._published, frames = self._prepared
+        self._prepared = None
+        c = sample_counter(k)
         self.commands.pop(c, None)
         self.diagnostics.pop(c, None)
-        for frame in (bench, *self.codec.secure(bench, k), *pose_frames, *ref_frames):
+        send = self.send
+        for frame in frames:
             frame.timestamp = timestamp
-            self.send(frame)
+            send(frame)
 
     def finish(self, timestamp: float, state: RunState = RunState.FINISHED) -> None:
         """Tell the controller the run is over (it then stops its watchdog and may exit)."""

@@ -577,6 +577,7 @@ def _realtime(
         if before_sample is not None:
             before_sample(k)
         scheduled = t0 + k * period
+        gateway.prepare(k)  # while waiting: at the tick only the frames go out
         _sleep_until(scheduled)
         started = time.perf_counter()
         if started - scheduled > bound:

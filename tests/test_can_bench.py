@@ -250,3 +250,35 @@ def test_drain_survives_a_raising_listener() -> None:
         sender.shutdown()
         receiver.shutdown()
     assert listener.seen == [1, 2, 3] and listener.errors == ["listener bug"]
+
+
+def test_frames_prepared_ahead_equal_frames_built_at_the_tick() -> None:
+    """``prepare(k)`` (the real-time loop builds sample k's frames while it waits for the
+    tick) sends exactly what ``publish(k)`` alone sends, and logs the same run; a prepared
+    sample that is not the one published is rebuilt, not sent."""
+    scenario = load_scenario("paper")
+    params = plant_parameters(scenario, {"noise_enabled": True, "seed": 7})
+    runs = []
+    for ahead in (False, True):
+        sent: list[can.Message] = []
+        log = SignalLog(12)
+        gateway = PlantGateway(Plant(params), scenario.build_reference(), scenario.ts,
+                               sent.append, log)  # fmt: skip
+        codec = Codec()
+        for k in range(12):
+            if ahead:
+                gateway.prepare(k)
+                if k == 5:
+                    gateway.prepare(k + 1)  # not the next sample published: rebuilt below
+            gateway.publish(k, k * scenario.ts)
+            gateway.on_message_received(
+                codec.encode_command(Command(0.02, 3.0), ControlMode.TRACKING, k % 16))
+            for frame in codec.encode_diagnostics({"xe": 0.0, "ye": 0.0, "theta_e": 0.0}, k % 16):
+                gateway.on_message_received(frame)
+            gateway.advance(k, lockstep=True)
+        runs.append(([(m.arbitration_id, bytes(m.data), m.timestamp) for m in sent],
+                     log.columns()))  # fmt: skip
+    (frames_now, columns_now), (frames_ahead, columns_ahead) = runs
+    assert frames_ahead == frames_now and len(frames_now) == 12 * 7
+    for name, values in columns_now.items():
+        np.testing.assert_array_equal(columns_ahead[name], values, err_msg=name)
