@@ -47,6 +47,38 @@ def load(name: str) -> Scenario:
         return load_scenario(FALLBACK_SCENARIO)
 
 
+def stage_times(log_path: Path, scenario: Scenario, law: str, params: dict,
+                repeats: int) -> dict[str, float]:  # fmt: skip
+    """Median seconds of each stage of one replay, python-can's own candump reader beside
+    the one the replay uses (the baseline of the read stage)."""
+    import io
+
+    import can
+
+    log = read_log(log_path)
+    text = log_path.read_text(encoding="ascii")
+    offline = {}
+
+    def controller_stage() -> None:
+        controller, _, _ = resolve_controller(scenario, law, None, None, params)
+        offline["frames"] = replay_offline(log.frames, controller, scenario.ts).frames
+
+    controller_stage()
+    recorded, replayed = sample_table(log.frames), replayed_table(offline["frames"])
+    return {
+        "read the log (canloop.candump)": median_seconds(lambda: read_log(log_path), repeats),
+        "  baseline: python-can's CanutilsLogReader": median_seconds(
+            lambda: list(can.io.CanutilsLogReader(io.StringIO(text))), repeats),
+        "check and group the recorded log": median_seconds(
+            lambda: sample_table(log.frames), repeats),
+        "fresh controller node on every input sample": median_seconds(controller_stage, repeats),
+        "check and group the replayed log": median_seconds(
+            lambda: replayed_table(offline["frames"]), repeats),
+        "compare the two tables": median_seconds(
+            lambda: compare_tables(recorded, replayed), repeats),
+    }  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="authors_city")
@@ -78,6 +110,7 @@ def main() -> None:
 
         replay_s = median_seconds(replay, args.repeats)
         sim_s = median_seconds(sim, args.repeats)
+        stages = stage_times(log_path, scenario, args.law, params, args.repeats)
     print(f"scenario {scenario.name}, law {args.law}: {samples} samples "
           f"({log_path.name} recorded by canloop run in {record_s:.2f} s)")  # fmt: skip
     print(f"replay (offline, bit-exact): {samples / replay_s:10.0f} samples/s  "
@@ -85,6 +118,9 @@ def main() -> None:
     print(f"canloop sim (no CAN):        {samples / sim_s:10.0f} samples/s  ({sim_s:.3f} s)")
     rate, ratio = samples / replay_s, sim_s / replay_s
     print(f"ratio replay / sim: {ratio:.2f}")
+    print("by stage, us per sample (medians; the stages of one replay, each timed alone):")
+    for name, seconds in stages.items():
+        print(f"  {name:<46} {seconds / samples * 1e6:8.1f}")
     print(f"target replay >= {REPLAY_TARGET:.0f} samples/s: "
           f"{'meets' if rate >= REPLAY_TARGET else 'MISSES'}; >= {REPLAY_RATIO_TARGET:g} of sim: "
           f"{'meets' if ratio >= REPLAY_RATIO_TARGET else 'MISSES'} (issue 14)")
