@@ -384,15 +384,26 @@ def test_generated_diagnostics_path_equals_the_general_path(internals, saturate)
 
 
 def test_fast_frames_equal_constructed_frames() -> None:
-    from can_bridge.codec.frame import FAST, KNOWN_SLOTS, new_frame
+    from can_bridge.codec import frame as frames
 
-    assert FAST  # the installed python-can has the slots the fast builder knows
-    fast = new_frame(0x110, 8, b"\x01\x02\x03\x04\x05\x06\x07\x08", 1.5)
-    built = can.Message(timestamp=1.5, arbitration_id=0x110, is_extended_id=False, dlc=8,
-                        data=b"\x01\x02\x03\x04\x05\x06\x07\x08")  # fmt: skip
-    for slot in KNOWN_SLOTS - {"__weakref__"}:
-        assert getattr(fast, slot) == getattr(built, slot), slot
-        assert type(getattr(fast, slot)) is type(getattr(built, slot)), slot
+    assert frames.FAST  # the installed python-can has the slots the fast builder knows
+    payload = b"\x01\x02\x03\x04\x05\x06\x07\x08"
+    pairs = [
+        (frames.new_frame(0x110, 8, payload, 1.5),
+         can.Message(timestamp=1.5, arbitration_id=0x110, is_extended_id=False, dlc=8,
+                     data=payload)),
+        (frames.read_frame(0x7FF, 2, bytearray(b"\xaa\xbb"), 3.25, 7, False),
+         can.Message(timestamp=3.25, arbitration_id=0x7FF, is_extended_id=False, dlc=2,
+                     data=bytearray(b"\xaa\xbb"), channel=7, is_rx=False)),
+    ]  # fmt: skip
+    flags = {"is_extended_id": True, "is_fd": True, "bitrate_switch": True,
+             "error_state_indicator": True, "is_remote_frame": False, "is_error_frame": True}
+    pairs.append((frames._frame(0x1ABCDEF, 12, bytearray(12), 0.5, "can1", True, **flags),
+                  frames._constructed(0x1ABCDEF, 12, bytearray(12), 0.5, "can1", True, **flags)))
+    for fast, built in pairs:
+        for slot in frames.KNOWN_SLOTS - {"__weakref__"}:
+            assert getattr(fast, slot) == getattr(built, slot), slot
+            assert type(getattr(fast, slot)) is type(getattr(built, slot)), slot
 
 
 
