@@ -14,7 +14,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
@@ -25,6 +24,7 @@ import numpy as np
 
 from canloop.evaluate import TRANSPORTS, RunSpec
 from core.errors import CanloopError
+from core.fields import FieldChecks, describe
 
 _TOP_KEYS = ("name", "description", "seed", "steps", "fmi_version", "retries", "transports",
              "scenarios", "random", "seeds", "laws", "plant", "threshold", "compare", "cells")
@@ -156,45 +156,18 @@ def parse_spec(document: dict[str, Any], path: Path) -> StudySpec:
     return _Parser(path).spec(document)
 
 
-class _Parser:
+class _Parser(FieldChecks):
     def __init__(self, path: Path) -> None:
+        super().__init__(path.name)
         self.path = path
 
-    def fail(self, key: str, problem: str) -> CanloopError:
-        return CanloopError(f"{self.path.name}: {key}: {problem}")
-
-    # ---- generic
-    def table(self, value: object, key: str, allowed: tuple[str, ...] | None) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise self.fail(key, f"must be a table, got {_kind(value)}")
-        for name in value:
-            if allowed is not None and name not in allowed:
-                where = f"{key}.{name}" if key else name
-                raise self.fail(where, f"unknown key (expected one of {', '.join(allowed)})")
-        return value
-
-    def integer(self, value: object, key: str, minimum: int | None = None) -> int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(key, f"must be an integer, got {_kind(value)}")
-        if minimum is not None and value < minimum:
-            raise self.fail(key, f"must be >= {minimum}, got {value}")
-        return value
-
-    def number(self, value: object, key: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.fail(key, f"must be a number, got {_kind(value)}")
-        if not math.isfinite(value):
-            raise self.fail(key, f"must be finite, got {value}")
-        return float(value)
-
-    def string(self, value: object, key: str) -> str:
-        if not isinstance(value, str) or not value:
-            raise self.fail(key, f"must be a non-empty string, got {_kind(value)}")
-        return value
+    # ---- generic checks (the rest: core.fields)
+    def string(self, value: object, key: str, *, non_empty: bool = True) -> str:
+        return super().string(value, key, non_empty=non_empty)
 
     def array(self, value: object, key: str) -> list[Any]:
         if not isinstance(value, list):
-            raise self.fail(key, f"must be an array, got {_kind(value)}")
+            raise self.fail(key, f"must be an array, got {describe(value)}")
         if not value:
             raise self.fail(key, "is empty: the study's product would be empty")
         return value
@@ -205,7 +178,7 @@ class _Parser:
         name = self.string(document.get("name", self.path.stem), "name")
         description = document.get("description", "")
         if not isinstance(description, str):
-            raise self.fail("description", f"must be a string, got {_kind(description)}")
+            raise self.fail("description", f"must be a string, got {describe(description)}")
         study_seed = self.integer(document.get("seed", 0), "seed", 0)
         steps = None
         if "steps" in document:
@@ -268,7 +241,7 @@ class _Parser:
                 label = table.get("label", law)
                 if not isinstance(label, str) or not label:
                     raise self.fail(f"{key}.label", f"must be a non-empty string, got "
-                                                    f"{_kind(label)}")
+                                                    f"{describe(label)}")
                 if several:
                     parts = [f"{k}={_short(v)}" for k, v in {**gain_set, **option_set}.items()
                              if len(gain_lists.get(k, option_lists.get(k, []))) > 1]
@@ -372,7 +345,7 @@ class _Parser:
         for item in items:
             if variable.kind == "Boolean":
                 if not isinstance(item, bool):
-                    raise self.fail(key, f"must be true or false, got {_kind(item)}")
+                    raise self.fail(key, f"must be true or false, got {describe(item)}")
                 checked.append(("set", item))
             elif variable.kind == "Integer":
                 checked.append(("set", self.check_range(variable, self.integer(item, key), key)))
@@ -397,7 +370,7 @@ class _Parser:
         kind = kinds[0]
         pair = table[kind]
         if not (isinstance(pair, list) and len(pair) == 2):
-            raise self.fail(f"{key}.{kind}", f"must be a pair of numbers, got {_kind(pair)}")
+            raise self.fail(f"{key}.{kind}", f"must be a pair of numbers, got {describe(pair)}")
         a, b = (self.number(v, f"{key}.{kind}") for v in pair)
         if kind == "uniform" and not a < b:
             raise self.fail(f"{key}.uniform", f"needs [low, high] with low < high, got "
@@ -410,7 +383,7 @@ class _Parser:
         seed = self.integer(table.get("seed", 0), f"{key}.seed", 0)
         if "relative" in table and not isinstance(table["relative"], bool):
             raise self.fail(f"{key}.relative", f"must be true or false, got "
-                                               f"{_kind(table['relative'])}")
+                                               f"{describe(table['relative'])}")
         rng = np.random.default_rng(seed)
         draws = rng.uniform(a, b, count) if kind == "uniform" else rng.normal(a, b, count)
         return [float(v) for v in draws]
@@ -543,12 +516,3 @@ def _product(lists: dict[str, list[Any]]) -> list[dict[str, Any]]:
 
 def _short(value: object) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
-
-
-def _kind(value: object) -> str:
-    names = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
-             list: "an array", dict: "a table"}
-    kind = names.get(type(value), type(value).__name__)
-    if isinstance(value, str | int | float) and not isinstance(value, bool):
-        return f"{kind} {value!r}"
-    return kind

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from core.errors import CanloopError
+from core.fields import FieldChecks, describe
 from core.planner import DEFAULT_CORNER_RADIUS, DEFAULT_TRANSITION_LENGTH, DEFAULT_TS, SpeedLimits
 from core.scenario.model import (
     DEFAULT_SMOOTHING,
@@ -133,61 +134,19 @@ def _scenario_path(name_or_path: str | Path) -> Path:
     )
 
 
-class _Parser:
+class _Parser(FieldChecks):
     """Checks one parsed TOML document field by field; errors name ``file: field``."""
 
     def __init__(self, path: Path, rules: ScenarioRules) -> None:
+        super().__init__(path)
         self.path = path
         self.rules = rules
 
-    def fail(self, key: str, problem: str) -> CanloopError:
-        return CanloopError(f"{self.path}: {key}: {problem}")
-
-    # ---- generic checks
-    def table(self, value: object, key: str, allowed: tuple[str, ...] | None) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise self.fail(key, f"must be a table, got {_kind(value)}")
-        if allowed is not None:
-            for name in value:
-                if name not in allowed:
-                    raise self.fail(f"{key}.{name}" if key else name,
-                                    f"unknown field (expected one of {', '.join(allowed)})")
-        return value
-
-    def number(self, value: object, key: str, *, minimum: float | None = None,
-               positive: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.fail(key, f"must be a number, got {_kind(value)}")
-        number = float(value)
-        if not math.isfinite(number):
-            raise self.fail(key, f"must be finite, got {number}")
-        if positive and number <= 0.0:
-            raise self.fail(key, f"must be > 0, got {value}")
-        if minimum is not None and number < minimum:
-            raise self.fail(key, f"must be >= {minimum:g}, got {value}")
-        return number
-
-    def integer(self, value: object, key: str, minimum: int | None = None) -> int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(key, f"must be an integer, got {_kind(value)}")
-        if minimum is not None and value < minimum:
-            raise self.fail(key, f"must be >= {minimum}, got {value}")
-        return value
-
-    def boolean(self, value: object, key: str) -> bool:
-        if not isinstance(value, bool):
-            raise self.fail(key, f"must be true or false, got {_kind(value)}")
-        return value
-
-    def string(self, value: object, key: str) -> str:
-        if not isinstance(value, str):
-            raise self.fail(key, f"must be a string, got {_kind(value)}")
-        return value
-
+    # ---- generic checks (the rest: core.fields)
     def numbers(self, value: object, key: str, *, positive: bool = False,
                 minimum: float | None = None) -> tuple[float, ...]:
         if not isinstance(value, list) or not value:
-            raise self.fail(key, f"must be a non-empty array of numbers, got {_kind(value)}")
+            raise self.fail(key, f"must be a non-empty array of numbers, got {describe(value)}")
         return tuple(self.number(item, f"{key}[{i}]", positive=positive, minimum=minimum)
                      for i, item in enumerate(value))
 
@@ -264,12 +223,12 @@ class _Parser:
         raw = table["waypoints"]
         if not isinstance(raw, list) or len(raw) < 2:
             raise self.fail("reference.waypoints",
-                            f"must be an array of at least 2 [x, y] points, got {_kind(raw)}")
+                            f"must be an array of at least 2 [x, y] points, got {describe(raw)}")
         waypoints = []
         for i, point in enumerate(raw):
             key = f"reference.waypoints[{i}]"
             if not isinstance(point, list) or len(point) != 2:
-                raise self.fail(key, f"must be an [x, y] pair of numbers, got {_kind(point)}")
+                raise self.fail(key, f"must be an [x, y] pair of numbers, got {describe(point)}")
             waypoints.append((self.number(point[0], key + "[0]"),
                               self.number(point[1], key + "[1]")))
         segment_max_speed = None
@@ -404,16 +363,4 @@ def check_plant_overrides(
     """Command-line plant parameters, held to the rules of a scenario's [plant] table
     (errors read ``--set: x0: set by [initial_offset] ...``)."""
     return _Parser(Path(what), rules).plant(dict(values), prefix="")
-
-
-def _kind(value: object) -> str:
-    """Short description of a TOML value for error messages."""
-    names = {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
-             list: "an array", dict: "a table"}
-    kind = names.get(type(value), type(value).__name__)
-    if isinstance(value, str | int | float) and not isinstance(value, bool):
-        return f"{kind} {value!r}"
-    if isinstance(value, bool):
-        return f"{kind} ({str(value).lower()})"
-    return kind
 
