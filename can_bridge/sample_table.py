@@ -22,6 +22,7 @@ from can_bridge.codec import (
     CommandSample,
     ControlMode,
     Decoded,
+    PayloadChecks,
     Rejection,
     RunState,
     SampleAssembler,
@@ -209,16 +210,18 @@ def sample_table(frames: Iterable[can.Message], codec: Codec | None = None) -> S
     )  # fmt: skip
 
 
-def replayed_table(frames: Iterable[can.Message],
-                   authenticator: Authenticator | None = None) -> SampleTable:  # fmt: skip
+def replayed_table(frames: Iterable[can.Message], authenticator: Authenticator | None = None,
+                   checked: PayloadChecks | None = None) -> SampleTable:  # fmt: skip
     """``sample_table`` of a replayed log: alive-counter gaps accepted (any step but 0).
 
     The replaying controller decided for itself which samples it could answer; a sample it
     could not answer leaves a gap in its answers' counters, which must not also reject the
     next answer (the recorded log keeps the strict check: that is what the plant saw).
-    ``authenticator``: verify the SecOC PDUs too (the replay's own key).
+    ``authenticator``: verify the SecOC PDUs too (the replay's own key). ``checked``: the
+    replay's shared stateless checks (``Codec``).
     """
-    codec = Codec(max_delta_counter=REPLAYED_MAX_DELTA, authenticator=authenticator)
+    codec = Codec(max_delta_counter=REPLAYED_MAX_DELTA, authenticator=authenticator,
+                  checked=checked)  # fmt: skip
     return sample_table(frames, codec)
 
 

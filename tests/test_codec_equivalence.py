@@ -461,3 +461,61 @@ def test_motorola_and_integer_scaled_signals_equal_cantools(s1, s2, s3, counter,
     oracle_counter, oracle_values = oracle.decode(message, raw)
     assert counter_out == oracle_counter
     assert repr(values) == repr((oracle_values["S1"], oracle_values["S2"], oracle_values["S3"]))
+
+
+_FRAME_IDS = [message.frame_id for message in DB.messages]
+
+
+@st.composite
+def _bus_traffic(draw: st.DrawFn) -> list[can.Message]:
+    """Frames of DBC ids: valid ones with random counters, corrupt and out-of-range payloads,
+    wrong lengths, repeats of earlier frames (the same payload decoded again)."""
+    frames: list[can.Message] = []
+    for _ in range(draw(st.integers(1, 40))):
+        choice = draw(st.integers(0, 9))
+        if choice <= 1 and frames:
+            frames.append(draw(st.sampled_from(frames)))  # a payload seen before
+            continue
+        name = draw(st.sampled_from(MESSAGES))
+        spec = CODEC.compiled(name)
+        if choice <= 6:
+            values = draw(_values_of(name))
+            try:
+                frame = CODEC.encode_signals(name, dict(zip(spec.data_signals, values,
+                                                            strict=True)),
+                                             draw(st.integers(0, 15)), saturate=True)
+            except ValueError:
+                continue
+            if choice == 6:  # one flipped bit: a CRC failure (or, rarely, a valid frame)
+                data = bytearray(frame.data)
+                bit = draw(st.integers(0, 8 * len(data) - 1))
+                data[bit // 8] ^= 1 << (bit % 8)
+                frame = can.Message(arbitration_id=frame.arbitration_id, is_extended_id=False,
+                                    data=bytes(data))  # fmt: skip
+            frames.append(frame)
+        else:  # random bytes, the CRC made right or not
+            data = bytearray(draw(st.binary(min_size=spec.length - (choice == 9),
+                                            max_size=spec.length)))  # fmt: skip
+            if choice == 8 and len(data) == spec.length:
+                data[0] = compute_profile2_crc(bytes(data), spec.data_id)
+            frames.append(can.Message(arbitration_id=spec.frame_id, is_extended_id=False,
+                                      data=bytes(data)))  # fmt: skip
+    return frames
+
+
+@settings(max_examples=300)
+@given(_bus_traffic(), st.integers(1, 15))
+def test_shared_payload_checks_change_no_decode(frames: list[can.Message], delta: int) -> None:
+    """Codecs sharing one PayloadChecks (a replay's passes) decode every frame exactly as
+    codecs of their own do: the same Decoded/Rejection, the same counts."""
+    from can_bridge.codec import PayloadChecks
+
+    checked = PayloadChecks()
+    pairs = [(Codec(max_delta_counter=delta), Codec(max_delta_counter=delta, checked=checked))
+             for _ in range(3)]  # fmt: skip
+    for alone, shared in pairs:
+        for frame in frames:
+            assert shared.decode(frame) == alone.decode(frame)
+        assert shared.rejections.as_dict() == alone.rejections.as_dict()
+        assert shared.accepted == alone.accepted
+    assert set(checked) <= {(f.arbitration_id, bytes(f.data)) for f in frames}
