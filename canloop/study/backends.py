@@ -187,12 +187,6 @@ class DaskBackend:
                                f"{self.timeout:g} s ({type(error).__name__})") from None
         return client, cluster
 
-    def _replace(self, workers: list[tuple[Any, Connection]], slot: int) -> None:
-        process, connection = workers[slot]
-        process.join(1.0)
-        connection.close()
-        workers[slot] = self._start()
-
     def run(self, cells: Sequence[Cell], stop: StopFlag) -> Iterator[dict[str, Any]]:
         from dask.distributed import as_completed
 
