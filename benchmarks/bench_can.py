@@ -157,6 +157,57 @@ def pacing_jitter(period: float, samples: int) -> list[float]:
     return [abs(b - a - period) for a, b in itertools.pairwise(starts)]
 
 
+def transport_latency(period: float, samples: int, frames_out: int = 7,
+                      frames_back: int = 3) -> list[float]:  # fmt: skip
+    """The bench's transport alone: the same pacing, bus and threads as a real-time run --
+    ``frames_out`` frames to a thread that answers with ``frames_back`` -- but no codec, no
+    law, no plant: the floor of the pose->command latency on this machine."""
+    import threading
+
+    from can_bridge.bus import open_bus, private_virtual_channel
+
+    channel = private_virtual_channel("latency")
+    plant, controller = open_bus("virtual", channel), open_bus("virtual", channel)
+    out = [can.Message(arbitration_id=0x110 + i, is_extended_id=False, data=bytes(8))
+           for i in range(frames_out)]  # fmt: skip
+    back = [can.Message(arbitration_id=0x100 + i, is_extended_id=False, data=bytes(8))
+            for i in range(frames_back)]  # fmt: skip
+    stop = threading.Event()
+
+    def echo() -> None:
+        seen = 0
+        while not stop.is_set():
+            if controller.recv(period / 4) is None:
+                continue
+            seen += 1
+            if seen == frames_out:
+                seen = 0
+                for msg in back:
+                    controller.send(msg)
+
+    worker = threading.Thread(target=echo, daemon=True)
+    worker.start()
+    latencies = []
+    t0 = time.perf_counter() + 0.05
+    try:
+        for k in range(samples):
+            sleep_until(t0 + k * period)
+            started = time.perf_counter()
+            for msg in out:
+                plant.send(msg)
+            for _ in range(frames_back):
+                if plant.recv(0.9 * period) is None:
+                    break
+            else:
+                latencies.append(time.perf_counter() - started)
+    finally:
+        stop.set()
+        worker.join(5.0)
+        plant.shutdown()
+        controller.shutdown()
+    return latencies
+
+
 def realtime_figures(scenario: Scenario, law: str, rate: float, repeats: int,
                      work: Path) -> tuple[dict[str, float], BenchResult]:  # fmt: skip
     period = 1.0 / rate
@@ -168,13 +219,16 @@ def realtime_figures(scenario: Scenario, law: str, rate: float, repeats: int,
                                                        log_path=work / f"realtime-{rate:g}.log"),
                            steps=steps)  # fmt: skip
         floor = percentiles_ms(pacing_jitter(period, steps))
+        transport = percentiles_ms(transport_latency(period, steps))
         compute = percentiles_ms(law_compute_times(scenario, law, result))
         runs.append({**{k: v for k, v in result.timing.items() if k != "period_ms"},
                      "missed_commands": float(result.gateway.missed_commands),
                      "safe_stops": float(result.gateway.safe_stop_at is not None),
                      "pacing_jitter_p50_ms": floor["p50_ms"],
                      "pacing_jitter_p99_ms": floor["p99_ms"],
-                     "law_p50_ms": compute["p50_ms"], "law_p99_ms": compute["p99_ms"]})  # fmt: skip
+                     "law_p50_ms": compute["p50_ms"], "law_p99_ms": compute["p99_ms"],
+                     "transport_p50_ms": transport["p50_ms"],
+                     "transport_p99_ms": transport["p99_ms"]})  # fmt: skip
     assert result is not None
     figures = {name: median([run[name] for run in runs]) for name in runs[0]}
     figures["safe_stops"] = sum(run["safe_stops"] for run in runs)  # runs that had one
@@ -296,6 +350,9 @@ def main() -> int:
                   f"{figures['latency_p99_ms']:7.3f} ms   law alone {figures['law_p50_ms']:.3f} / "
                   f"{figures['law_p99_ms']:.3f} ms   ratio p99 "
                   f"{figures['latency_p99_ms'] / figures['law_p99_ms']:.1f}")
+            print(f"  transport alone p50/p99 {figures['transport_p50_ms']:7.3f} / "
+                  f"{figures['transport_p99_ms']:7.3f} ms   (the same pacing, bus and threads, "
+                  f"7 frames out, 3 back, no codec or law)")
             print(f"  late answers {figures['late_answers']:.0f}, missed commands "
                   f"{figures['missed_commands']:.0f} (medians); runs with a safe stop "
                   f"{figures['safe_stops']:.0f} of {args.realtime_repeats}")
