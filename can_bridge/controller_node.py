@@ -10,6 +10,11 @@ Authentication: with a keyed codec (``Codec(authenticator=...)``) the node accep
 BenchControl frames with a valid authenticator PDU and sends each ControlCommand followed by
 its own, freshness = the index of the sample answered (from BenchControl).
 
+Identity: every answer also carries a ControllerSession frame (``can_bridge/session.py``):
+this instance's random ``session_id`` and its age (answers sent before), so the plant notices
+a replaced controller. ``restart()`` makes the node behave as a fresh instance (the
+``replace`` fault of an in-process controller).
+
 Watchdog: ``check_inputs(now)`` commands a safe stop (mode SAFE_STOP, speed 0, steering held)
 when no complete input sample arrived for more than ``stale_samples`` periods -- in wall-clock
 seconds ``stale_after`` (default ``stale_samples * ts``; a lockstep bench, whose plant may
@@ -38,10 +43,12 @@ from can_bridge.codec import (
     SampleKind,
     e2e,
 )
+from can_bridge.session import new_session_id, session_frames
 from core.controller import Controller
 from core.types import Command, ReferenceSample, VehiclePose
 
 STALE_SAMPLES = 3
+_INPUT_KINDS = frozenset({SampleKind.POSE, SampleKind.REFERENCE, SampleKind.BENCH})
 
 
 @dataclass
@@ -69,6 +76,7 @@ class ControllerNode(can.Listener):
         stale_after: float | None = None,
         clock: Callable[[], float] | None = None,
         plant_timeout: float | None = None,
+        session_id: int | None = None,
     ) -> None:
         self.controller = controller
         self.send = send
@@ -79,6 +87,10 @@ class ControllerNode(can.Listener):
         self.clock = clock
         self.plant_timeout = plant_timeout
         self.stats = ControllerNodeStats()
+        self.session_id = new_session_id() if session_id is None else session_id
+        """This instance's identity, announced with every answer (ControllerSession)."""
+        self._answers = 0
+        self._restart_pending = False
         self._pose: Sample | None = None
         self._reference: Sample | None = None
         self._last_input: float | None = None
@@ -91,11 +103,14 @@ class ControllerNode(can.Listener):
     # --- can.Listener ----------------------------------------------------------------------
 
     def on_message_received(self, msg: can.Message) -> None:
+        if self._restart_pending:
+            self._restart_pending = False
+            self.restart()
         decoded = self.codec.decode(msg)
         if not isinstance(decoded, Decoded):
             return  # a Rejection (counted in codec.rejections) or Skipped (codec.skipped)
-        if self.codec.kind_of(decoded.message_name) in (SampleKind.COMMAND, SampleKind.DIAGNOSTICS):
-            return  # our own answers, seen by a bus that receives its own frames
+        if self.codec.kind_of(decoded.message_name) not in _INPUT_KINDS:
+            return  # our own answers (and announcements), seen by a bus that echoes them
         sample = self.assembler.add(decoded)
         if sample is None:
             return
@@ -154,11 +169,30 @@ class ControllerNode(can.Listener):
         frames = [
             command_frame,
             *self.codec.secure(command_frame, freshness),  # SecOC PDU, if the codec has a key
+            *session_frames(self.codec, self.session_id, self._answers, counter, freshness),
             *self.codec.encode_diagnostics(internals, counter, saturate=True),
         ]
+        self._answers += 1
         for frame in frames:
             frame.timestamp = timestamp
             self.send(frame)
+
+    def request_restart(self) -> None:
+        """``restart()`` before the next frame (safe from another thread than the serving one)."""
+        self._restart_pending = True
+
+    def restart(self, session_id: int | None = None) -> None:
+        """Become a fresh instance, as a replacement process would start: a new identity
+        (random unless given), age 0, the law, codec and input state reset (stats kept)."""
+        self.session_id = new_session_id() if session_id is None else session_id
+        self._answers = 0
+        self.controller.reset()
+        self.codec.reset()
+        self.assembler = SampleAssembler(self.codec)
+        self._pose = self._reference = None
+        self._last_input = self._last_safe_stop = self._bench_index = None
+        self._last_counter = 0
+        self._last_steering = 0.0
 
     def _now(self, fallback: float) -> float:
         return self.clock() if self.clock is not None else fallback

@@ -21,6 +21,9 @@ Spec (``--faults``; several joined by ``;``)::
     forge      before each matching ControlCommand, a forged one with the same alive
                counter and a valid E2E CRC (built from the public DBC): steering, speed
     kill       the node goes silent for good (the bench also SIGKILLs a controller process)
+    replace    the controller is replaced by a fresh instance at START (new identity, law and
+               codec state reset; a controller process is SIGKILLed and started anew): applied
+               by the bench, not by this wrapper
 
 Common keys: ``p`` (probability per frame, default 1), ``ids`` (frame ids, ``/``-separated,
 default: the node's command or pose id), ``seed`` (default 0). Every rejection of a spec is a
@@ -39,11 +42,12 @@ from can_bridge.codec import Codec, CommandSample, ControlMode, Decoded, SampleK
 from core.types import Command
 
 FAULT_KINDS: tuple[str, ...] = ("drop", "delay", "duplicate", "reorder", "bitflip", "stuck",
-                                "babble", "forge", "kill")  # fmt: skip
+                                "babble", "forge", "kill", "replace")  # fmt: skip
 SIDES: tuple[str, ...] = ("controller", "plant")
 _KEYS: dict[str, tuple[str, ...]] = {
     "drop": (), "delay": ("n",), "duplicate": (), "reorder": (), "bitflip": ("bit",),
     "stuck": (), "babble": ("n", "id"), "forge": ("steering", "speed", "mode"), "kill": (),
+    "replace": (),
 }  # fmt: skip
 _COMMON = ("p", "ids", "seed", "side")
 
@@ -141,6 +145,8 @@ def parse_faults(text: str) -> list[FaultSpec]:
             else:
                 params[key] = _number(value, f"{kind} {key}")
         _check_params(kind, params)
+        if kind == "replace" and side != "controller":
+            raise ValueError("fault replace: replaces the controller (side=controller only)")
         specs.append(FaultSpec(kind, start, duration, probability, ids, seed, side, params))
     if not specs:
         raise ValueError("empty fault spec")
@@ -246,7 +252,7 @@ class FaultyBus(can.BusABC):
     def _apply(self, msg: can.Message) -> list[can.Message]:
         out = [msg]
         for i, spec in enumerate(self.faults):
-            if spec.kind in ("kill", "babble"):
+            if spec.kind in ("kill", "babble", "replace"):
                 continue
             next_out: list[can.Message] = []
             for frame in out:

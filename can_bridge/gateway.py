@@ -17,6 +17,10 @@ to its safe stop -- speed set-point 0 (the plant's deceleration limit applies), 
 -- and stays there for the rest of the run (a lost controller is a fault, not a glitch).
 A command in SAFE_STOP mode (the controller's own input watchdog: speed 0, steering held) is
 applied like any other and counted; tracking resumes with the controller's next command.
+
+Controller identity: ControllerSession announcements go to a ``SessionMonitor``
+(``can_bridge/session.py``), which latches the first controller identity and records every
+replacement (``stats.replacements``; an event "replaced" at the sample it was seen).
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ from can_bridge.codec import (
 )
 from can_bridge.codec.e2e import COUNTER_MODULUS
 from can_bridge.plausibility import PlausibilityCheck
+from can_bridge.session import SessionMonitor
 from core.loop import PlantLike, log_row
 from core.reference import ReferenceTrajectory
 from core.runlog import SignalLog
@@ -72,9 +77,11 @@ class GatewayStats:
     safe_stop_at: float | None = None
     safe_stop_reason: str = ""
     listener_errors: list[str] = field(default_factory=list)
+    #: one line per controller replacement seen (can_bridge/session.py)
+    replacements: list[str] = field(default_factory=list)
     #: (sample k, what) for every sample with an anomaly: "rejected" (a frame failed the
     #: codec's checks since the previous sample), "implausible:<reasons>", "missed",
-    #: "safe_stop" -- the reaction times of docs/reliability.md are read from here
+    #: "safe_stop", "replaced" -- the reaction times of docs/reliability.md are read from here
     events: list[tuple[int, str]] = field(default_factory=list)
 
 
@@ -101,6 +108,7 @@ class PlantGateway(can.Listener):
         self.log = log
         self.codec = codec if codec is not None else Codec()
         self.assembler = SampleAssembler(self.codec)
+        self.sessions = SessionMonitor(self.codec)
         self.stale_samples = stale_samples
         self.period = ts if period is None else period
         self.plausibility = plausibility
@@ -146,6 +154,14 @@ class PlantGateway(can.Listener):
     # --- answers in --------------------------------------------------------------------------
 
     def on_message_received(self, msg: can.Message, arrival: float | None = None) -> None:
+        if self.sessions.handles(msg.arbitration_id) and not (msg.is_extended_id
+                                                              or msg.is_error_frame):  # fmt: skip
+            replaced = len(self.sessions.report.replacements)
+            self.sessions.on_frame(msg, self.stats.samples)
+            for line in self.sessions.report.replacements[replaced:]:
+                self.stats.replacements.append(line)
+                self.stats.events.append((self.stats.samples, "replaced"))
+            return
         decoded = self.codec.decode(msg)
         if not isinstance(decoded, Decoded):
             return  # a Rejection (counted in codec.rejections) or Skipped (codec.skipped)

@@ -32,6 +32,9 @@ from can_bridge.logs import MAX_EXAMPLES
 ANSWER_KINDS = (SampleKind.COMMAND, SampleKind.DIAGNOSTICS)
 """What the controller sends; every other frame of the log is the plant side (its inputs)."""
 
+CONTROLLER_NODE = "Controller"
+"""The DBC node whose frames are the answers (``answer_frame_ids``)."""
+
 ANSWER_LOOKBACK = 16
 """An answer belongs to one of the last 16 samples: the alive counter repeats after 16."""
 
@@ -114,6 +117,8 @@ class _TableBuilder:
         if not isinstance(decoded, Decoded):
             return  # a secured frame awaiting its authenticator PDU, or an unverified PDU
         self.raw[decoded.message_name] = self.last_frame[decoded.frame_id]
+        if self.codec.kind_of(decoded.message_name) is None:
+            return  # of no sample kind (ControllerSession: can_bridge/session.py)
         sample = self.assembler.add(decoded)
         if sample is None:
             return
@@ -223,10 +228,9 @@ def replayed_table(frames: Iterable[can.Message],
 
 
 def answer_frame_ids(codec: Codec) -> frozenset[int]:
-    """Frame ids the controller sends (ControlCommand, its authenticator PDU, diagnostics)."""
-    names = [name for kind in ANSWER_KINDS for name in codec.messages_of(kind)]
-    pdus = [codec.secured[name].pdu.name for name in names if name in codec.secured]
-    return frozenset(codec.message(name).frame_id for name in [*names, *pdus])
+    """Frame ids the controller sends (ControlCommand, diagnostics, ControllerSession and their
+    authenticator PDUs): every message the DBC's ``Controller`` node sends."""
+    return frozenset(m.frame_id for m in codec.db.messages if CONTROLLER_NODE in m.senders)
 
 
 def plant_side(frames: Iterable[can.Message], codec: Codec | None = None) -> list[can.Message]:

@@ -15,8 +15,9 @@ closed on normal end, errors, SIGINT and SIGTERM.
 Flood protection: each node's bus passes only the ids the DBC lists it as receiver of (kernel
 filters on SocketCAN); the recorder drains at most ``RECORD_BUDGET`` of a period per sample in
 real time; frames lost to full receive queues are counted (``dropped_frames``). End status
-(``run_status``): ``completed`` only if no safe stop and no controller loss happened; else
-``faulted`` with the reasons (exit code 3 in the CLI). A real-time loop stall beyond its bound
+(``run_status``): ``completed`` only if no safe stop, no controller loss and no controller
+replacement (``can_bridge/session.py``) happened; else ``faulted`` with the reasons (exit code
+3 in the CLI). A real-time loop stall beyond its bound
 is a ``warning`` (reported, not a fault: the plant does not advance while it stalls).
 """
 
@@ -126,6 +127,8 @@ class BenchResult:
     dropped: dict[str, int | None] = field(default_factory=dict)
     plausibility: dict[str, object] = field(default_factory=dict)
     faults: dict[str, object] = field(default_factory=dict)
+    sessions: dict[str, object] = field(default_factory=dict)
+    """Controller identities the plant saw (``SessionReport.as_dict``)."""
 
     def summary(self) -> dict[str, object]:
         g = self.gateway
@@ -147,6 +150,7 @@ class BenchResult:
             "plant_safe_stop_at": g.safe_stop_at,
             "plant_safe_stop_reason": g.safe_stop_reason,
             "controller_safe_stop_commands": g.controller_safe_stops,
+            "controller_sessions": self.sessions,
             "auth": self.auth,
             "plant_rejections": self.plant_rejections,
             "plant_listener_errors": g.listener_errors,
@@ -308,6 +312,7 @@ def run_bench(
     controller_faults = tuple(f for f in bench.faults if f.side == "controller")
     plant_faults = tuple(f for f in bench.faults if f.side == "plant")
     kill_at = min((f.start for f in controller_faults if f.kind == "kill"), default=None)
+    replace_at = frozenset(f.start for f in controller_faults if f.kind == "replace")
     wrappers: dict[str, FaultyBus] = {}
     buses: list[can.BusABC] = []
     proc: subprocess.Popen[str] | None = None
@@ -320,6 +325,7 @@ def run_bench(
     failure: Exception | None = None
     controller_died: list[str] = []
     ctrl_inner: can.BusABC | None = None
+    respawn: list[str] = []
     plant = plant_factory(params)
     try:
         plant_bus = open_node_bus(interface, channel, receives="PlantGateway",
@@ -335,13 +341,14 @@ def run_bench(
                 default_ids=(codec_ids.message("VehiclePose").frame_id,),
                 cycle_id=codec_ids.message("BenchControl").frame_id)  # fmt: skip
         if separate and bench.spawn_controller:
-            passed = tuple(f for f in controller_faults if f.kind != "kill")
+            passed = tuple(f for f in controller_faults if f.kind not in ("kill", "replace"))
             argv = _controller_argv(law, interface, channel, ts, wheelbase_of(params),
                                     merged_gains, merged_options, stale_after,
                                     passed)  # fmt: skip
             argv += ["--bitrate", str(bench.bitrate)] if bench.bitrate else []
             argv += ["--fd"] if bench.fd else []
             proc = _start_controller_process(argv, bench.startup_timeout, key)
+            respawn = argv
         elif not separate:
             ctrl_bus = ctrl_inner = open_node_bus(interface, channel, receives="Controller",
                                                   bitrate=bench.bitrate, fd=bench.fd)
@@ -363,9 +370,16 @@ def run_bench(
                                plausibility=PlausibilityCheck(limits, ts))  # fmt: skip
 
         def before_sample(k: int) -> None:
-            """Kill fault on a controller process; notice a controller process that died."""
+            """Kill and replace faults; notice a controller process that died."""
+            nonlocal proc
+            if k in replace_at and node is not None:
+                node.request_restart()  # a fresh instance answers sample k
             if proc is None:
                 return
+            if k in replace_at and respawn and proc.poll() is None:
+                proc.kill()
+                proc.wait()
+                proc = _start_controller_process(respawn, bench.startup_timeout, key)
             if kill_at is not None and k == kill_at and proc.poll() is None:
                 proc.kill()
                 proc.wait()
@@ -438,7 +452,7 @@ def run_bench(
         controller_rejections=node.codec.rejections.as_dict() if node else None, timing=timing,
         auth="off" if key is None else "on",
         status=status, end_reasons=reasons, dropped=dropped, plausibility=plausibility,
-        faults=faults, warnings=warnings,
+        faults=faults, warnings=warnings, sessions=gateway.sessions.report.as_dict(),
     )  # fmt: skip
     raise_if_failed(failure, result, run.meta, log.rows)
     return result
@@ -474,6 +488,7 @@ def end_reasons(
 ) -> list[str]:
     """Why a run that ran to its end is still not a clean run (empty: it is)."""
     reasons = list(controller_died)
+    reasons += gateway.replacements
     if gateway.safe_stop_at is not None:
         reasons.append(f"plant safe stop at t = {gateway.safe_stop_at:.2f} s: "
                        f"{gateway.safe_stop_reason}")  # fmt: skip

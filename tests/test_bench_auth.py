@@ -47,7 +47,8 @@ def test_authenticated_run_equals_the_unauthenticated_one(tmp_path: Path) -> Non
     names = [Codec().db.get_message_by_frame_id(f.arbitration_id).name for f in frames]
     assert names.count("ControlCommandAuth") == STEPS
     assert names.count("BenchControlAuth") == STEPS + 1  # and the FINISHED frame's
-    assert len(frames) == len(list(can.LogReader(tmp_path / "plain.log"))) + 2 * STEPS + 1
+    assert names.count("ControllerSessionAuth") == STEPS
+    assert len(frames) == len(list(can.LogReader(tmp_path / "plain.log"))) + 3 * STEPS + 1
     # the log verifies with the key, frame by frame, as the plant and the controller did
     verifier = Codec(authenticator=Authenticator(KEY))
     results = [verifier.decode(frame) for frame in frames]

@@ -47,7 +47,8 @@ COMMAND_ID = CODEC.message("ControlCommand").frame_id
 POSE_ID = CODEC.message("VehiclePose").frame_id
 BENCH_ID = CODEC.message("BenchControl").frame_id
 ANSWER_IDS = sorted(CODEC.message(n).frame_id for n in (
-    "ControlCommand", "ControlCommandAuth", "ControllerErrors", "ControllerSurfaces"))
+    "ControlCommand", "ControlCommandAuth", "ControllerSession", "ControllerSessionAuth",
+    "ControllerErrors", "ControllerSurfaces"))
 LIMITS = ResolvedLimits(max_steering=0.45, max_steering_rate=2.0, max_speed=5.0,
                         max_speed_rate=3.0)  # fmt: skip
 TS = 0.1
@@ -292,7 +293,7 @@ def test_controller_gives_up_when_the_plant_is_lost() -> None:
     node, sent = _node(plant_timeout=5.0)
     assert not node.check_inputs(100.0)  # no input yet: it waits for a plant, forever
     _feed(node, 0, 0.0)
-    assert len(sent) == 3
+    assert len(sent) == 4  # command, session announcement, 2 diagnostics
     assert node.check_inputs(1.0)  # stale: safe stop
     assert not node.stats.exit_reason
     node.check_inputs(5.5)
@@ -326,7 +327,7 @@ def test_a_killed_controller_ends_the_run_faulted(tmp_path: Path) -> None:
     assert result.gateway.safe_stop_at == pytest.approx(23 * TS)  # the 4th silent sample
     assert any("plant safe stop" in reason for reason in result.end_reasons)
     assert result.run.meta["status"] == "faulted"
-    assert result.faults["injected"] == {"controller": {"kill": 3 * 20}}  # 20 samples x 3 frames
+    assert result.faults["injected"] == {"controller": {"kill": 4 * 20}}  # 20 samples x 4 frames
 
 
 def test_clean_run_is_completed_with_zero_drops(tmp_path: Path) -> None:
@@ -363,7 +364,7 @@ def test_cli_exit_code_and_reasons_of_a_faulted_run(tmp_path: Path) -> None:
         "ReferenceDerivatives"))}  # fmt: skip
     # 30 samples x 7 plant frames + the final heartbeat; answers for the 10 samples before the kill
     assert sum(i in plant_ids for i in logged) == 30 * 7 + 1
-    assert sum(i in ANSWER_IDS for i in logged) == 10 * 3
+    assert sum(i in ANSWER_IDS for i in logged) == 10 * 4  # command, session, 2 diagnostics
     assert sum(i == 0 for i in logged) + dropped["recorder_foreign"] == 3 * 2000  # exact
     assert "DROPPED FRAMES" in proc.stdout
 

@@ -24,7 +24,7 @@ from core.types import Command, ReferenceSample, VehiclePose
 from fmu.plant import Plant
 
 STEPS = 150
-FRAMES_PER_SAMPLE = 10  # BenchControl + 3 pose + 3 reference + command + 2 diagnostics
+FRAMES_PER_SAMPLE = 11  # BenchControl + 3 pose + 3 reference + command + session + 2 diagnostics
 
 
 @pytest.mark.parametrize("law", ["lyapunov", "smc"])
@@ -183,21 +183,21 @@ def test_controller_watchdog_commands_a_safe_stop() -> None:
     ref = ReferenceSample(0.0, 0.0, 0.0, 2.0, 0.0)
     for frame in (*codec.encode_pose(pose, 0), *codec.encode_reference(ref, 0)):
         node.on_message_received(frame)
-    assert len(sent) == 3 and node.stats.samples == 1
+    assert len(sent) == 4 and node.stats.samples == 1
     assert not node.check_inputs(0.3)  # 3 periods: not yet stale
     assert node.check_inputs(0.31)  # > 3 periods: safe stop
     assert not node.check_inputs(0.35)  # at most one safe-stop command per period
     assert node.check_inputs(0.42)
-    decoded = codec.decode_own(SampleKind.COMMAND, [sent[3]])
+    decoded = codec.decode_own(SampleKind.COMMAND, [sent[4]])
     assert decoded.mode is ControlMode.SAFE_STOP and decoded.command.speed == 0.0
-    diagnostics = codec.decode_own(SampleKind.DIAGNOSTICS, sent[4:6])
+    diagnostics = codec.decode_own(SampleKind.DIAGNOSTICS, sent[6:8])
     assert int(diagnostics["status"]) & (1 << 4)  # INPUTS_STALE
-    assert len(sent) == 9
+    assert len(sent) == 12  # 3 answers of 4 frames
     # Fresh inputs: tracking again, with the counter of the new sample.
     pose2 = VehiclePose(0.2, 0.0, 0.0, 2.0)
     for frame in (*codec.encode_pose(pose2, 1), *codec.encode_reference(ref, 1)):
         node.on_message_received(frame)
-    resumed = codec.decode_own(SampleKind.COMMAND, [sent[9]])
+    resumed = codec.decode_own(SampleKind.COMMAND, [sent[12]])
     assert resumed.mode is ControlMode.TRACKING and node.stats.samples == 2
 
 

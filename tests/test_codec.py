@@ -464,14 +464,17 @@ def test_all_frames_of_one_step_assemble_into_five_samples() -> None:
     assert assembler.pending_kinds() == ()
 
 
-def test_one_sample_is_ten_frames_plus_two_authenticator_pdus() -> None:
-    """docs/can.md's bus-load figures: 10 frames per sample, each DBC message once, and with
-    authentication on the 2 authenticator PDUs (the only messages of no sample kind)."""
+def test_one_sample_is_eleven_frames_plus_three_authenticator_pdus() -> None:
+    """docs/can.md's bus-load figures: 11 frames per sample, each DBC message once (10 of the
+    sample kinds and the ControllerSession announcement), and with authentication on the 3
+    authenticator PDUs (the only other messages of no sample kind)."""
+    from can_bridge.session import SESSION_MESSAGE
+
     per_kind = [CODEC.messages_of(kind) for kind in SampleKind]
     names = [name for names in per_kind for name in names]
     pdus = {layout.pdu.name for layout in CODEC.secured.values()}
-    assert len(names) == len(set(names)) == 10 and len(pdus) == 2
-    assert set(names) | pdus == {message.name for message in CODEC.db.messages}
+    assert len(names) == len(set(names)) == 10 and len(pdus) == 3
+    assert set(names) | pdus | {SESSION_MESSAGE} == {message.name for message in CODEC.db.messages}
     assert len(_all_frames()) == 10
 
 

@@ -56,6 +56,18 @@ EXPECTED_LAYOUT = {
         ("ControlCommandAuth_Freshness", 16, 16, False, 1, 0, 0, 65535, ""),
         ("ControlCommandAuth_MAC", 32, 32, False, 1, 0, 0, 4294967295, ""),
     ]),
+    "ControllerSession": (0x102, 8, "Controller", 18, [
+        ("ControllerSession_CRC", 0, 8, False, 1, 0, 0, 255, ""),
+        ("ControllerSession_Counter", 8, 4, False, 1, 0, 0, 15, ""),
+        ("SessionId", 16, 32, False, 1, 0, 0, 4294967295, ""),
+        ("SessionAge", 48, 16, False, 1, 0, 0, 65535, ""),
+    ]),
+    "ControllerSessionAuth": (0x103, 8, "Controller", 19, [
+        ("ControllerSessionAuth_CRC", 0, 8, False, 1, 0, 0, 255, ""),
+        ("ControllerSessionAuth_Counter", 8, 4, False, 1, 0, 0, 15, ""),
+        ("ControllerSessionAuth_Freshness", 16, 16, False, 1, 0, 0, 65535, ""),
+        ("ControllerSessionAuth_MAC", 32, 32, False, 1, 0, 0, 4294967295, ""),
+    ]),
     "VehiclePose": (0x110, 8, "PlantGateway", 32, [
         ("VehiclePose_CRC", 0, 8, False, 1, 0, 0, 255, ""),
         ("VehiclePose_Counter", 8, 4, False, 1, 0, 0, 15, ""),
@@ -224,7 +236,10 @@ def test_status_bits_are_documented_in_the_dbc(db) -> None:
 
 
 def test_signal_map_covers_every_data_signal(db) -> None:
+    from can_bridge.session import AGE_SIGNAL, ID_SIGNAL, SESSION_MESSAGE
+
     mapped = {pair for fields in SIGNAL_MAP.values() for pair in fields.values()}
+    mapped |= {(SESSION_MESSAGE, ID_SIGNAL), (SESSION_MESSAGE, AGE_SIGNAL)}  # session.py's own
     for message in db.messages:
         for signal in message.signals:
             if signal.name.endswith((CRC_SUFFIX, COUNTER_SUFFIX, FRESHNESS_SUFFIX, MAC_SUFFIX)):
@@ -267,7 +282,8 @@ def test_docs_embed_the_generated_table() -> None:
     assert markdown_message_table() in DOCS_CAN.read_text(encoding="utf-8")
 
 
-SECURED = {"BenchControl": ("BenchControlAuth", 128), "ControlCommand": ("ControlCommandAuth", 256)}
+SECURED = {"BenchControl": ("BenchControlAuth", 128), "ControlCommand": ("ControlCommandAuth", 256),
+           "ControllerSession": ("ControllerSessionAuth", 258)}
 
 
 def test_secured_messages_have_one_authenticator_pdu_each(db) -> None:

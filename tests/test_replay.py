@@ -43,6 +43,7 @@ GOLDEN = Path(__file__).resolve().parent / "data" / "golden"
 GOLDEN_LOGS = sorted(GOLDEN.glob("*/bus.log"))
 PAPER_LYAPUNOV = GOLDEN / "paper-lyapunov" / "bus.log"
 FRAMES_PER_SAMPLE = 10  # bench + 3 pose + 3 reference + command + 2 diagnostics
+SESSION_ID = Codec().message("ControllerSession").frame_id
 GOLDEN_MAX_BYTES = 32_000  # "keep them small": 40 samples of candump text are ~16 kB
 
 
@@ -105,7 +106,10 @@ def test_golden_log_replays_bit_exact(log: Path, capsys: pytest.CaptureFixture[s
     # exact: same inputs, same law, same codec -> identical frames, CRC included
     assert result.comparison.counts[Outcome.MATCH] == samples
     assert result.defects() == {}
-    assert result.recorded.frames == FRAMES_PER_SAMPLE * samples + 1  # + BenchControl FINISHED
+    # logs recorded before the ControllerSession announcement (can_bridge/session.py) have none
+    sessions = sum(m.arbitration_id == SESSION_ID for m in read_log(log).frames)
+    assert sessions in (0, samples)
+    assert result.recorded.frames == FRAMES_PER_SAMPLE * samples + sessions + 1  # + FINISHED
     assert f"compared {samples}, matching {samples}, mismatching 0" in out
     assert out.rstrip().endswith("result: PASS")
 

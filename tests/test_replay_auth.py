@@ -63,7 +63,7 @@ def test_without_the_key_the_replay_says_not_verified(secured_run, capsys, monke
     log, _ = secured_run
     code, out = _replay(capsys, str(log))
     assert code == 0, out
-    assert f"not verified (no key; {STEPS + 1 + STEPS} authenticator PDUs in the log)" in out
+    assert f"not verified (no key; {STEPS + 1 + 2 * STEPS} authenticator PDUs in the log)" in out
     assert "result: PASS" in out
 
 

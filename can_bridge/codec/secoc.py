@@ -195,11 +195,15 @@ class Authenticator:
         return value
 
     def verify(self, frame_id: int, data_id: int, payload: bytes, truncated: int,
-               freshness_bits: int, mac: int, mac_bits: int) -> str | None:  # fmt: skip
+               freshness_bits: int, mac: int, mac_bits: int,
+               accept_equal: bool = False) -> str | None:  # fmt: skip
         """None if the MAC verifies over the reconstructed, fresh value (then it becomes the
-        last accepted); ``"stale"`` if it verifies only over an older value; else ``"mac"``."""
+        last accepted); ``"stale"`` if it verifies only over an older value; else ``"mac"``.
+        ``accept_equal``: the last accepted value itself is fresh too (a state announcement
+        that several senders may make for one sample, ``can_bridge/session.py``)."""
         last = self._accepted.get(frame_id, -1)
-        candidate = reconstruct_freshness(last, truncated, freshness_bits)
+        floor = last - 1 if accept_equal and last >= 0 else last
+        candidate = reconstruct_freshness(floor, truncated, freshness_bits)
         width = (mac_bits + 7) // 8
         received = mac.to_bytes(width, "big")
         if hmac.compare_digest(self.mac(data_id, payload, candidate, mac_bits).to_bytes(
