@@ -73,6 +73,12 @@ FAULTS: tuple[tuple[str, str], ...] = (
      "missed, safe stop"),
     (f"kill@{ONSET}", "controller silent for good: safe stop 4 samples after the last command, "
      "run faulted"),
+    (f"replace@{ONSET}", "a fresh controller instance takes over (new identity, law state "
+     "reset): every command still arrives and passes; its ControllerSession announcement is "
+     "another identity than the latched one: replacement reported, run faulted"),
+    (f"replace@{ONSET}" + AUTH_ON, "the same with SecOC on: the successor holds the key and its "
+     "freshness continues, so no frame is rejected; the (authenticated) announcement tells: "
+     "run faulted"),
     (f"bitflip@{ONSET}+{WINDOW}:side=plant", "corrupted pose frames: the controller rejects "
      "them (CRC) and does not answer; plant misses commands, safe stop"),
     (f"drop@{ONSET}+{WINDOW}:side=plant", "pose frames lost: no complete input, no answer; "
