@@ -24,6 +24,7 @@ is a ``warning`` (reported, not a fault: the plant does not advance while it sta
 from __future__ import annotations
 
 import itertools
+import json
 import os
 import subprocess
 import sys
@@ -129,6 +130,8 @@ class BenchResult:
     faults: dict[str, object] = field(default_factory=dict)
     sessions: dict[str, object] = field(default_factory=dict)
     """Controller identities the plant saw (``SessionReport.as_dict``)."""
+    controller_process: dict[str, object] = field(default_factory=dict)
+    """A separate controller process's final report (its last stdout line), if it gave one."""
 
     def summary(self) -> dict[str, object]:
         g = self.gateway
@@ -162,6 +165,12 @@ class BenchResult:
             out["controller_rejections"] = self.controller_rejections
             out["controller_listener_errors"] = self.controller.listener_errors
             out["controller_exit_reason"] = self.controller.exit_reason
+        elif self.controller_process:
+            out["controller_samples"] = self.controller_process.get("samples")
+            out["controller_watchdog_stops"] = self.controller_process.get("watchdog_stops")
+            out["controller_rejections"] = self.controller_rejections
+            out["controller_listener_errors"] = self.controller_process.get("listener_errors")
+            out["controller_exit_reason"] = self.controller_process.get("exit_reason")
         return out
 
 
@@ -326,6 +335,7 @@ def run_bench(
     controller_died: list[str] = []
     ctrl_inner: can.BusABC | None = None
     respawn: list[str] = []
+    process_report: dict[str, object] = {}
     plant = plant_factory(params)
     try:
         plant_bus = open_node_bus(interface, channel, receives="PlantGateway",
@@ -414,6 +424,7 @@ def run_bench(
                             controller_died.append(f"controller process exited with code "
                                                    f"{proc.returncode} during the run")  # fmt: skip
                         _stop_controller_process(proc)
+                        process_report = _process_report(proc)
                     if interface != "virtual":
                         recorder.settle()
     finally:
@@ -434,6 +445,9 @@ def run_bench(
     if node is not None and ctrl_inner is not None:
         dropped["controller"] = dropped_frames(ctrl_inner)
     plausibility = {"limits": limits.as_dict(), "rejected": gateway.plausibility.as_dict()}  # type: ignore[union-attr]
+    plant_rejections = gateway.codec.rejections.as_dict()
+    controller_rejections = node.codec.rejections.as_dict() if node else (
+        process_report.get("rejections"))  # type: ignore[assignment]  # fmt: skip
     faults = {"specs": [f.text() for f in bench.faults],
               "injected": {side: dict(w.counts) for side, w in wrappers.items()}}  # fmt: skip
     run = RunResult(
@@ -443,13 +457,16 @@ def run_bench(
         meta={"samples_planned": n, "ts": ts, "fmi_version": fmi_version, "transport": "can",
               "mode": bench.mode, "status": status, "end_reasons": reasons, "warnings": warnings,
               "dropped_frames": dropped, "faults": faults["specs"],
+              "rejected_frames": {"plant": _nonzero(plant_rejections),
+                                  "controller": None if controller_rejections is None
+                                  else _nonzero(controller_rejections)},  # type: ignore[arg-type]
               **(solver_meta(controller) if node is not None else {})},
     )  # fmt: skip
     result = BenchResult(
         run=run, log_path=bench.log_path, frames_logged=recorder.frames, interface=interface,
         channel=channel, gateway=gateway.stats, controller=node.stats if node else None,
-        plant_rejections=gateway.codec.rejections.as_dict(),
-        controller_rejections=node.codec.rejections.as_dict() if node else None, timing=timing,
+        plant_rejections=plant_rejections, controller_rejections=controller_rejections,
+        timing=timing, controller_process=process_report,
         auth="off" if key is None else "on",
         status=status, end_reasons=reasons, dropped=dropped, plausibility=plausibility,
         faults=faults, warnings=warnings, sessions=gateway.sessions.report.as_dict(),
@@ -515,6 +532,20 @@ def run_status(completed: bool, failure: BaseException | None, reasons: list[str
     if not completed:
         return "interrupted"
     return "faulted" if reasons else "completed"
+
+
+def _nonzero(counts: Mapping[str, int]) -> dict[str, int]:
+    return {reason: count for reason, count in counts.items() if count}
+
+
+def _process_report(proc: subprocess.Popen[str]) -> dict[str, object]:
+    """The JSON report a ``canloop controller`` prints last on stdout ({} if none)."""
+    try:
+        lines = (proc.stdout.read() if proc.stdout is not None else "").strip().splitlines()
+        report = json.loads(lines[-1]) if lines else {}
+    except (OSError, ValueError):
+        return {}
+    return report if isinstance(report, dict) else {}
 
 
 def _stop_controller_process(proc: subprocess.Popen[str]) -> None:

@@ -70,7 +70,7 @@ def test_every_result_command_prints_one_json_document(
     run = _json(capsys, ["run", "--scenario", "paper", "--steps", "20", "--no-plots", "--json",
                          "-o", str(tmp_path / "run")])  # fmt: skip
     assert run["quantized"] is True and run["metrics"]["samples"] == 20
-    assert run["bench"]["frames_logged"] == 20 * 10 + 1
+    assert run["bench"]["frames_logged"] == 20 * 11 + 1  # 11 frames per sample (docs/can.md)
     sim = _json(capsys, ["sim", "--scenario", "paper", "--steps", "20", "--no-plots", "--json",
                          "-o", str(tmp_path / "sim")])  # fmt: skip
     assert sim["quantized"] is False and sim["run_folder"] == str(tmp_path / "sim")
