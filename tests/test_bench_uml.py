@@ -22,9 +22,8 @@ import can
 import numpy as np
 import pytest
 import uml_bench_checks as guest_checks
-from uml_support import require_uml
+from uml_support import bench_json, boot_guest, run_json, section
 
-from can_bridge import uml
 from can_bridge.codec import (
     Authenticator,
     Codec,
@@ -42,7 +41,7 @@ from fmu.variables import BY_NAME
 REPO = Path(__file__).resolve().parents[1]
 GUEST_SCRIPT = REPO / "tests" / "uml_bench_checks.py"
 GUEST_TIMEOUT = 600.0  # s; the guest's checks take ~60 s on an idle 2-core box
-FRAMES_PER_SAMPLE = 10  # 3 pose + 3 reference + 1 command + 2 diagnostics + 1 heartbeat
+FRAMES_PER_SAMPLE = 11  # 3 pose + 3 reference + command + session + 2 diagnostics + heartbeat
 PLANT_FRAMES_PER_SAMPLE = 7  # heartbeat + pose + reference: what the plant sends alone
 TS = 0.1  # s, the paper scenario's sample period
 DECEL_MAX = float(BY_NAME["decel_max"].start)  # m/s^2, the plant's deceleration limit
@@ -59,28 +58,7 @@ STARTUP_TIMEOUT = 120.0  # s for the run to write its first log block
 @pytest.fixture(scope="module")
 def guest(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
     """Boot one guest that runs every bench check; its JSON results (work dir under 'work')."""
-    require_uml(can_utils=True)
-    work = tmp_path_factory.mktemp("uml-bench")
-    result_file = work / "result.json"
-    result = uml.run_in_uml([sys.executable, str(GUEST_SCRIPT), str(result_file), str(work)],
-                            cwd=REPO, timeout=GUEST_TIMEOUT)  # fmt: skip
-    assert result.returncode == 0, result.stderr
-    return json.loads(result_file.read_text())
-
-
-def section(guest: dict[str, dict], name: str) -> dict:
-    """One check's results; a check that raised in the guest fails its own tests only."""
-    check = guest[name]
-    assert "error" not in check, f"{name}: {check['error']}"
-    return check
-
-
-def bench_json(folder: str | Path) -> dict:
-    return json.loads((Path(folder) / "bench.json").read_text())
-
-
-def run_json(folder: str | Path) -> dict:
-    return json.loads((Path(folder) / "run.json").read_text())
+    return boot_guest(tmp_path_factory, GUEST_SCRIPT, "uml-bench", GUEST_TIMEOUT)
 
 
 def frames(log: Path) -> list[can.Message]:
@@ -130,7 +108,8 @@ def all_frame_ids() -> list[int]:
 
 def plant_frame_ids() -> list[int]:
     """The frames the plant sends each sample (heartbeat, pose, reference)."""
-    answers = {"ControlCommand", "ControllerErrors", "ControllerSurfaces", *authenticator_pdus()}
+    answers = {"ControlCommand", "ControllerSession", "ControllerErrors", "ControllerSurfaces",
+               *authenticator_pdus()}
     return sorted(m.frame_id for m in load_database().messages if m.name not in answers)
 
 
@@ -176,7 +155,7 @@ def test_lockstep_over_vcan0_is_authenticated_by_default(guest: dict[str, dict])
     assert summary["auth"] == "on" and summary["missed_commands"] == 0
     assert not any(summary["plant_rejections"].values())
     steps = guest_checks.AUTH_STEPS
-    assert summary["frames_logged"] == steps * (FRAMES_PER_SAMPLE + 2) + 2
+    assert summary["frames_logged"] == steps * (FRAMES_PER_SAMPLE + 3) + 2  # + 3 PDUs
     key = SecOCKey(bytes.fromhex(guest_checks.AUTH_KEY_HEX))
     verifier = Codec(authenticator=Authenticator(key))
     results = [verifier.decode(frame) for frame in can.LogReader(folder / "bus.log")]

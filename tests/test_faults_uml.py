@@ -1,5 +1,6 @@
 """Attacks and faults on a real SocketCAN vcan0 (User-Mode Linux) with can-utils: a forged
-command, stale answers from a frozen controller, a ``cangen`` flood, and killed processes.
+command, stale answers from a frozen controller, a ``cangen`` flood, killed processes, and --
+with SecOC on -- forged and replayed authenticated pairs and a forged FINISHED.
 
 One guest boot runs tests/uml_fault_checks.py; the assertions here read its JSON result and
 the run folders it left on the shared filesystem. Real-time bounds are the documented ones
@@ -11,24 +12,22 @@ from __future__ import annotations
 
 import json
 import signal
-import sys
+from collections import Counter
 from pathlib import Path
 
 import can
 import numpy as np
 import pytest
 import uml_fault_checks as checks
-from uml_support import require_uml
+from uml_support import bench_json, boot_guest, run_json, section
 
-from can_bridge import uml
-from can_bridge.codec import Codec, Decoded, RunState
+from can_bridge.codec import Authenticator, Codec, Decoded, RunState, SecOCKey
 from core.runlog import read_signals
 from dbc import load_database
 
 REPO = Path(__file__).resolve().parents[1]
 GUEST_SCRIPT = REPO / "tests" / "uml_fault_checks.py"
 GUEST_TIMEOUT = 900.0  # s
-FRAMES_PER_SAMPLE = 10  # 7 from the plant, 3 from the controller
 MARGIN = 0.5  # s added to every wall-clock bound (a loaded VM's scheduler)
 
 pytestmark = pytest.mark.uml
@@ -36,27 +35,7 @@ pytestmark = pytest.mark.uml
 
 @pytest.fixture(scope="module")
 def guest(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
-    require_uml(can_utils=True)
-    work = tmp_path_factory.mktemp("uml-faults")
-    result_file = work / "result.json"
-    result = uml.run_in_uml([sys.executable, str(GUEST_SCRIPT), str(result_file), str(work)],
-                            cwd=REPO, timeout=GUEST_TIMEOUT)  # fmt: skip
-    assert result.returncode == 0, result.stderr
-    return json.loads(result_file.read_text())
-
-
-def section(guest: dict[str, dict], name: str) -> dict:
-    check = guest[name]
-    assert "error" not in check, f"{name}: {check['error']}"
-    return check
-
-
-def bench_json(folder: str | Path) -> dict:
-    return json.loads((Path(folder) / "bench.json").read_text())
-
-
-def run_json(folder: str | Path) -> dict:
-    return json.loads((Path(folder) / "run.json").read_text())
+    return boot_guest(tmp_path_factory, GUEST_SCRIPT, "uml-faults", GUEST_TIMEOUT)
 
 
 def assert_status_consistent(check: dict, folder: Path) -> dict:
@@ -195,3 +174,105 @@ def test_a_killed_controller_ends_the_run_faulted(guest: dict[str, dict]) -> Non
     assert "canloop: run faulted:" in check["stderr"]
     speed = read_signals(folder)["speed_cmd"]
     assert (speed[stop:] == 0.0).all() and np.all(speed[checks.KILL_AT - 5:checks.KILL_AT] > 0)
+
+
+# ---------------------------------------------------------------- SecOC on (--auth on)
+
+
+def classify_command_pairs(log: Path, key_hex: str) -> tuple[dict[int, tuple[float, float]],
+                                                              Counter[str]]:  # fmt: skip
+    """Every (ControlCommand, ControlCommandAuth) pair of the log -- a command directly
+    followed by an authenticator PDU, as the receiver pairs them -- judged with the key and
+    the MAC primitive alone (not the bench's receiver): a wrong MAC is a forgery; a valid MAC
+    over a freshness value seen before is a replay; else it is the real controller's answer
+    to the sample its freshness names. Frames not so paired are counted as "unpaired".
+    Returns those answers (steering, speed) by sample and the counts by kind."""
+    codec = Codec()
+    layout = codec.secured["ControlCommand"]
+    authenticator = Authenticator(SecOCKey(bytes.fromhex(key_hex)))
+    real: dict[int, tuple[float, float]] = {}
+    kinds: Counter[str] = Counter()
+    command: can.Message | None = None
+    for msg in can.LogReader(log):
+        if msg.arbitration_id == layout.secured.frame_id:
+            kinds["unpaired"] += command is not None
+            command = msg
+            continue
+        if msg.arbitration_id != layout.pdu.frame_id:
+            continue
+        if command is None:
+            kinds["unpaired"] += 1
+            continue
+        pdu = codec.decode_stateless(msg)
+        secured = codec.decode_stateless(command)
+        assert isinstance(pdu, Decoded) and isinstance(secured, Decoded)  # E2E-valid: all
+        freshness, mac = layout.pdu_fields(pdu.signals)  # < 2^16 samples: the full value
+        payload, command = bytes(command.data), None
+        if authenticator.mac(layout.secoc_data_id, payload, freshness, layout.mac_bits) != mac:
+            kinds["forged"] += 1
+        elif freshness in real:
+            kinds["replayed"] += 1
+        else:
+            kinds["real"] += 1
+            real[freshness] = (secured.signals["SteeringAngleCmd"], secured.signals["SpeedCmd"])
+    return real, kinds
+
+
+def nonzero(counts: dict[str, int]) -> dict[str, int]:
+    return {reason: n for reason, n in counts.items() if n}
+
+
+def test_secoc_attacks_over_vcan0_are_never_applied_and_cost_nothing(
+    guest: dict[str, dict],
+) -> None:
+    """--auth on (key from a file; the controller process gets it through its environment):
+    forged pairs (wrong key), replays of candump-captured authentic pairs and a forged
+    FINISHED, all sent with cansend ahead of the real frames. None is applied, each is
+    rejected by reason, the real controller's every command is applied, and it answers to the
+    end.
+
+    cansend needs about 0.7 s per frame in the guest, so the real answer often lands between
+    the two frames of an attack pair: then the receiver drops the held attack frame when the
+    real one arrives and finds no frame for the late attack PDU -- both halves rejected as
+    ``unauthenticated`` -- and the real pair, back to back from one process, still verifies.
+    An attack pair that stays together is rejected as ``mac`` (forged) or ``freshness``
+    (replayed)."""
+    check = section(guest, "secoc")
+    folder = Path(check["folder"])
+    summary = assert_status_consistent(check, folder)
+    run = run_json(folder)
+    sent = check["sent"]
+    forged, replayed = len(sent["forged"]), len(sent["replayed"])
+    assert summary["auth"] == "on"
+    # the attacks happened: candump caught a pair for every counter value, and cansend kept
+    # up with some samples of each window (a process start per frame is slow in the guest)
+    assert len(check["captured"]) == 16
+    assert forged >= 4 and replayed >= 4 and len(sent["finished"]) == 1
+    # the log, judged with the key: the real answers, and the attack pairs that stayed together
+    real, kinds = classify_command_pairs(folder / "bus.log", check["key_hex"])
+    assert kinds["real"] == checks.SECOC_STEPS and sorted(real) == list(range(checks.SECOC_STEPS))
+    split = forged + replayed - kinds["forged"] - kinds["replayed"]
+    assert kinds["unpaired"] == 2 * split
+    # none applied, no real command lost: the plant's command of every sample is the real
+    # controller's answer to that sample
+    assert summary["missed_commands"] == 0 and summary["plant_safe_stop_at"] is None
+    signals = read_signals(folder)
+    applied = list(zip(signals["steering_cmd"], signals["speed_cmd"], strict=True))
+    assert applied == [real[k] for k in range(checks.SECOC_STEPS)]
+    assert (checks.FORGED_STEERING, checks.FORGED_SECOC_SPEED) not in applied
+    # every attack frame rejected and counted by reason, in bench.json and run.json alike
+    expected = nonzero({"mac": kinds["forged"], "freshness": kinds["replayed"],
+                        "unauthenticated": 2 * split})  # fmt: skip
+    assert nonzero(summary["plant_rejections"]) == expected
+    assert run["rejected_frames"]["plant"] == expected
+    # the forged FINISHED: rejected by the controller (a wrong MAC, or split by the next real
+    # heartbeat pair), which answered every sample to the end
+    assert run["rejected_frames"]["controller"] in ({"mac": 1}, {"unauthenticated": 2})
+    assert summary["controller_samples"] == checks.SECOC_STEPS
+    assert summary["controller_exit_reason"] == ""
+    assert summary["status"] == "completed" and check["returncode"] == 0
+    slowest = max(seconds for attacks in sent.values() for _, seconds in attacks)
+    print(f"\nsecoc: {forged} forged, {replayed} replayed pairs ({split} split by a real "
+          f"pair), 1 forged FINISHED: all rejected {expected}, controller "
+          f"{run['rejected_frames']['controller']}; {checks.SECOC_STEPS} real commands "
+          f"applied; slowest cansend pair {slowest:.2f} s; guest {check['guest_seconds']:.0f} s")

@@ -104,7 +104,7 @@ def check_lockstep(law: str, work: Path) -> dict[str, object]:
     folder = work / f"lockstep-{law}"
     baselines(law, folder)
     dump_path = folder / "candump.log"
-    expected_frames = STEPS * 10 + 1  # 10 frames per sample + the FINISHED heartbeat
+    expected_frames = STEPS * 11 + 1  # 11 frames per sample + the FINISHED heartbeat
     baseline_receivers = raw_receivers()
     with dump_path.open("w") as dump_log:
         dump = subprocess.Popen(["candump", "-r", str(CANDUMP_BUFFER), "-L", "-n",

@@ -14,7 +14,14 @@ Checks (each records what it saw; the host-side tests assert on it):
 - ``flood``: ``cangen vcan0 -I 1 -g 0`` for FLOOD_SECONDS during a real-time run at 10 Hz;
 - ``kill_plant``: ``canloop plant`` SIGKILLed under a ``canloop controller --plant-timeout``;
 - ``kill_parent``: ``canloop run`` (which spawned its controller) SIGKILLed;
-- ``kill_controller``: ``canloop run --faults kill@K`` (the bench SIGKILLs its controller).
+- ``kill_controller``: ``canloop run --faults kill@K`` (the bench SIGKILLs its controller);
+- ``secoc``: ``canloop run --auth on --key-file KEY`` in real time while an attacker on the bus
+  (i) captures authentic (ControlCommand, ControlCommandAuth) pairs with ``candump``, (ii)
+  ``cansend``s forged pairs built from the public DBC with a wrong key, asking for an
+  in-range command (so only SecOC can refuse it), (iii) ``cansend``s the captured pairs again
+  later, each with the alive counter of the next sample, and (iv) ``cansend``s a forged
+  BenchControl FINISHED with a wrong-key MAC. Every attack frame goes out ahead of the real
+  answer (the counter of the next sample) and stops well before the run's end.
 """
 
 from __future__ import annotations
@@ -44,6 +51,17 @@ PLANT_TIMEOUT = 2.0  # s: the controller's --plant-timeout in kill_plant
 KILL_PLANT_AFTER = 20  # commands seen before the plant is killed
 KILL_STEPS, KILL_AT = 60, 20  # canloop run --faults kill@KILL_AT
 COMMAND_ID, POSE_ID, BENCH_ID = 0x100, 0x110, 0x080  # dbc/canloop.dbc
+COMMAND_AUTH_ID = 0x101
+# Hz, samples: a period long enough for two cansend process starts in the guest (measured:
+# see the check's "seconds"), so an attack pair is on the bus before the next real answer
+SECOC_RATE, SECOC_STEPS = 1.0, 50
+SECOC_KEY_HEX = "0f1e2d3c4b5a69788796a5b4c3d2e1f0"  # the bench's key (a test key, in a file)
+ATTACKER_KEY_HEX = "00000000000000000000000000000001"  # a wrong key
+CAPTURE_UNTIL = 18  # candump captures the authentic pairs of samples [0, 18): every counter
+FORGE = (20, 30)  # heartbeats after which a forged pair goes out
+REPLAY = (31, 41)  # heartbeats after which a captured pair goes out again
+FINISH_AT = 44  # heartbeat after which a forged FINISHED goes out
+FORGED_STEERING, FORGED_SECOC_SPEED = 0.3, 2.0  # rad, m/s: inside the plausibility limits
 
 
 def canloop(*args: str) -> list[str]:
@@ -51,9 +69,8 @@ def canloop(*args: str) -> list[str]:
 
 
 def bench_args(steps: int, out: Path, *extra: str) -> list[str]:
-    """Authentication off: these checks attack the E2E, plausibility, flood and lifecycle rules
-    with can-utils (SecOC's own rejection of forged and replayed frames: tests/test_secoc.py,
-    tests/test_bench_auth.py and the fault table's [auth on] rows)."""
+    """Authentication off unless ``extra`` turns it on (a later ``--auth`` wins): most checks
+    attack the E2E, plausibility, flood and lifecycle rules; ``secoc`` attacks SecOC."""
     return ["--scenario", SCENARIO, "--law", "lyapunov", "--steps", str(steps), "--no-plots",
             "--interface", "socketcan", "--channel", CHANNEL, "--auth", "off", "-o", str(out),
             *extra]  # fmt: skip
@@ -231,6 +248,105 @@ def check_kill_controller(work: Path) -> dict[str, object]:
     return {**completed(run, run.stdout, run.stderr), "folder": str(folder)}
 
 
+def _cansend(*frames: can.Message | str) -> None:
+    """One ``cansend`` per frame (a ``can.Message`` or cansend's ID#DATA), in order."""
+    for frame in frames:
+        text = frame if isinstance(frame, str) else (
+            f"{frame.arbitration_id:03X}#{bytes(frame.data).hex()}")  # fmt: skip
+        subprocess.run(["cansend", CHANNEL, text], check=True, timeout=30)
+
+
+def _captured_pairs(candump_log: Path) -> dict[int, list[str]]:
+    """Authentic (command, authenticator) pairs from ``candump -L``: by alive counter, the
+    first pair with it (cansend syntax: ID#DATA)."""
+    pairs: dict[int, list[str]] = {}
+    command: str | None = None
+    for line in candump_log.read_text().splitlines():
+        frame = line.split()[2]  # "(time) vcan0 ID#DATA"
+        frame_id, data = frame.split("#")
+        if int(frame_id, 16) == COMMAND_ID:
+            command = frame
+        elif int(frame_id, 16) == COMMAND_AUTH_ID and command is not None:
+            counter = int(data[2:4], 16) & 0x0F
+            if int(command.split("#")[1][2:4], 16) & 0x0F == counter:
+                pairs.setdefault(counter, [command, frame])
+            command = None
+    return pairs
+
+
+def check_secoc(work: Path) -> dict[str, object]:
+    """SecOC on vcan0 (module doc): forged, replayed and FINISHED attacks during one run."""
+    from can_bridge.codec import Authenticator, Codec, ControlMode, RunState, SecOCKey
+    from core.types import Command
+
+    folder = work / "secoc"
+    folder.mkdir(parents=True, exist_ok=True)
+    key_file = work / "secoc.key"
+    key_file.write_text(SECOC_KEY_HEX + "\n")
+    attacker = Codec(authenticator=Authenticator(SecOCKey(bytes.fromhex(ATTACKER_KEY_HEX))))
+    capture_log = work / "secoc-candump.log"
+    sent: dict[str, list[list[float]]] = {"forged": [], "replayed": [], "finished": []}
+    """Per attack: [heartbeat index, seconds its cansends took]."""
+    captured: dict[int, list[str]] = {}
+    stop = threading.Event()
+    with can.Bus(interface="socketcan", channel=CHANNEL,
+                 can_filters=[{"can_id": BENCH_ID, "can_mask": 0x7FF}]) as bus, \
+            capture_log.open("w") as dump_out:  # fmt: skip
+        dump = subprocess.Popen(["candump", "-L", f"{CHANNEL},{COMMAND_ID:X}:7FF,"
+                                 f"{COMMAND_AUTH_ID:X}:7FF"], stdout=dump_out,
+                                stderr=subprocess.PIPE, text=True)  # fmt: skip
+        run = subprocess.Popen(canloop("run", *bench_args(SECOC_STEPS, folder, "--auth", "on",
+                                                          "--key-file", str(key_file)),
+                                       *realtime(SECOC_RATE)),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+        def latest_heartbeat() -> int | None:
+            """The newest RUNNING heartbeat's sample index (older queued ones are skipped)."""
+            newest = None
+            msg = bus.recv(timeout=0.2)
+            while msg is not None:
+                if msg.data[6] & 0x0F == RunState.RUNNING:
+                    newest = int.from_bytes(bytes(msg.data[2:6]), "little")
+                msg = bus.recv(timeout=0.0)
+            return newest
+
+        def attack() -> None:
+            while not stop.is_set():
+                k = latest_heartbeat()
+                if k is None:
+                    continue
+                ahead = (k + 1) % 16  # the next sample's counter: on the bus before the real one
+                if k >= CAPTURE_UNTIL and dump.poll() is None:
+                    dump.send_signal(signal.SIGINT)  # candump flushes its log and exits
+                    dump.wait(10)
+                    captured.update(_captured_pairs(capture_log))
+                started = time.monotonic()
+                if FORGE[0] <= k < FORGE[1]:
+                    frame = attacker.encode_command(Command(FORGED_STEERING, FORGED_SECOC_SPEED),
+                                                    ControlMode.TRACKING, ahead)  # fmt: skip
+                    _cansend(frame, *attacker.secure(frame, k + 1))
+                    sent["forged"].append([k, time.monotonic() - started])
+                elif REPLAY[0] <= k < REPLAY[1] and ahead in captured:
+                    _cansend(*captured[ahead])
+                    sent["replayed"].append([k, time.monotonic() - started])
+                elif k == FINISH_AT and not sent["finished"]:
+                    frame = attacker.encode_bench_control(k + 1, RunState.FINISHED, 0.1)
+                    _cansend(frame, *attacker.secure(frame, k + 1))
+                    sent["finished"].append([k, time.monotonic() - started])
+
+        worker = threading.Thread(target=attack, daemon=True)
+        worker.start()
+        out, err = run.communicate(timeout=PROCESS_TIMEOUT)
+        stop.set()
+        worker.join(30.0)
+        if dump.poll() is None:
+            dump.send_signal(signal.SIGINT)
+            dump.wait(10)
+    return {**completed(run, out, err), "folder": str(folder), "sent": sent,
+            "captured": {str(c): pair for c, pair in captured.items()},
+            "key_hex": SECOC_KEY_HEX}  # fmt: skip
+
+
 def check_filters() -> dict[str, object]:
     """The bench's kernel filters on vcan0: frames sent with cansend, seen by each socket."""
     from can_bridge.bus import open_foreign_bus, open_node_bus
@@ -267,6 +383,7 @@ def main() -> int:
         "kill_plant": lambda: check_kill_plant(work),
         "kill_parent": lambda: check_kill_parent(work),
         "kill_controller": lambda: check_kill_controller(work),
+        "secoc": lambda: check_secoc(work),
     }
     only = set(os.environ.get("CANLOOP_FAULT_CHECKS", "").split(",")) - {""}
     results: dict[str, object] = {}
