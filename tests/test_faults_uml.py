@@ -61,6 +61,21 @@ def heartbeat_times(log: Path) -> dict[int, float]:
     return times
 
 
+def forged_frames_read(log: Path, last_sample: int) -> int:
+    """ControlCommands asking for the forged speed, logged before the heartbeat of
+    ``last_sample`` (the plant still read them during the run)."""
+    codec, count = Codec(), 0
+    for msg in can.LogReader(log):
+        decoded = codec.decode_stateless(msg)
+        if not isinstance(decoded, Decoded):
+            continue
+        if decoded.message_name == "BenchControl" and decoded.signals["SampleIndex"] >= last_sample:
+            break
+        count += (decoded.message_name == "ControlCommand"
+                  and decoded.signals["SpeedCmd"] == checks.FORGED_SPEED)  # fmt: skip
+    return count
+
+
 def test_kernel_filters_of_the_bench_sockets(guest: dict[str, dict]) -> None:
     check = section(guest, "filters")
     seen = {name: [tuple(item) for item in frames] for name, frames in check["seen"].items()}
@@ -82,14 +97,20 @@ def test_forged_commands_are_never_applied(guest: dict[str, dict]) -> None:
     speed_cmd = read_signals(folder)["speed_cmd"]
     assert speed_cmd.max() <= limit  # 25 m/s never reached the plant's actuators
     # the forged frames the plant read were refused -- a forged counter is out of sequence
-    # (the E2E receiver does not follow it), one that matched would fail plausibility -- and
-    # they cost no real command. cansend's start-up in the guest is slow: the last few forged
-    # frames land after the run's last sample, so "read" is most of "sent", not all of it.
+    # (the E2E receiver does not follow it), one that matched would fail plausibility (or,
+    # overtaken by the real command before the sample ended, make that one a counter repeat)
+    # -- and they cost no real command. cansend's start-up in the guest is slow (about a
+    # second under load), so some forged frames land after the run's last sample: "read" are
+    # those the log holds before the last sample's heartbeat.
+    read = forged_frames_read(folder / "bus.log", checks.FORGED_STEPS - 1)
+    assert read >= 3, read
     refused = summary["implausible_commands"] + summary["plant_rejections"]["counter"]
-    assert refused >= check["forged_sent"] // 2
+    assert refused >= read
     # a real command is lost only where a forgery won the race for the next counter (then
-    # plausibility refused it): without SecOC (off here) nothing else can tell them apart
-    assert summary["missed_commands"] <= summary["implausible_commands"]
+    # plausibility refused it: without SecOC, off here, nothing else can tell them apart) or
+    # where it came too late (the guest on a loaded host: counted as late answers)
+    late = int(summary["timing"]["late_answers"])
+    assert summary["missed_commands"] <= summary["implausible_commands"] + late
 
 
 def test_stale_answers_of_a_frozen_controller_are_not_applied(guest: dict[str, dict]) -> None:
@@ -174,6 +195,26 @@ def test_a_killed_controller_ends_the_run_faulted(guest: dict[str, dict]) -> Non
     assert "canloop: run faulted:" in check["stderr"]
     speed = read_signals(folder)["speed_cmd"]
     assert (speed[stop:] == 0.0).all() and np.all(speed[checks.KILL_AT - 5:checks.KILL_AT] > 0)
+
+
+
+def test_a_replaced_controller_process_ends_the_run_faulted(guest: dict[str, dict]) -> None:
+    """--faults replace@K over vcan0 with SecOC on: the bench SIGKILLs its controller process
+    and starts a new one holding the key. Its commands authenticate and arrive in time (the
+    lockstep plant waits), so nothing but its ControllerSession identity tells."""
+    check = section(guest, "replace_controller")
+    folder = Path(check["folder"])
+    summary = assert_status_consistent(check, folder)
+    assert summary["status"] == "faulted" and summary["auth"] == "on"
+    reasons = summary["end_reasons"]
+    assert len(reasons) == 1, reasons
+    assert reasons[0].startswith(f"controller replaced at sample {checks.REPLACE_AT}: session 0x")
+    sessions = summary["controller_sessions"]
+    assert sessions["replacements"] == 1 and len(sessions["identities"]) == 2
+    assert sessions["announcements"] == checks.REPLACE_STEPS
+    assert summary["missed_commands"] == 0 and summary["plant_safe_stop_at"] is None
+    assert not any(summary["plant_rejections"].values())
+    assert "canloop: run faulted: controller replaced" in check["stderr"]
 
 
 # ---------------------------------------------------------------- SecOC on (--auth on)

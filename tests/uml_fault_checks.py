@@ -15,6 +15,8 @@ Checks (each records what it saw; the host-side tests assert on it):
 - ``kill_plant``: ``canloop plant`` SIGKILLed under a ``canloop controller --plant-timeout``;
 - ``kill_parent``: ``canloop run`` (which spawned its controller) SIGKILLed;
 - ``kill_controller``: ``canloop run --faults kill@K`` (the bench SIGKILLs its controller);
+- ``replace_controller``: ``canloop run --auth on --faults replace@K`` (lockstep): the bench
+  SIGKILLs its controller process and starts a new one, which holds the key;
 - ``secoc``: ``canloop run --auth on --key-file KEY`` in real time while an attacker on the bus
   (i) captures authentic (ControlCommand, ControlCommandAuth) pairs with ``candump``, (ii)
   ``cansend``s forged pairs built from the public DBC with a wrong key, asking for an
@@ -50,6 +52,7 @@ FLOOD_ID = 0x001
 PLANT_TIMEOUT = 2.0  # s: the controller's --plant-timeout in kill_plant
 KILL_PLANT_AFTER = 20  # commands seen before the plant is killed
 KILL_STEPS, KILL_AT = 60, 20  # canloop run --faults kill@KILL_AT
+REPLACE_STEPS, REPLACE_AT = 40, 20  # canloop run --faults replace@REPLACE_AT
 COMMAND_ID, POSE_ID, BENCH_ID = 0x100, 0x110, 0x080  # dbc/canloop.dbc
 COMMAND_AUTH_ID = 0x101
 # Hz, samples: a period long enough for two cansend process starts in the guest (measured:
@@ -119,6 +122,18 @@ def alive(pid: int) -> bool:
     return state != "Z"
 
 
+def latest_heartbeat(bus: can.BusABC) -> int | None:
+    """The sample index of the newest RUNNING heartbeat queued on ``bus`` (older ones are
+    skipped: cansend is slower than a sample in the guest, an attacker must not fall behind)."""
+    newest = None
+    msg = bus.recv(timeout=0.2)
+    while msg is not None:
+        if msg.arbitration_id == BENCH_ID and msg.data[6] & 0x0F == 1:  # RunState RUNNING
+            newest = int.from_bytes(bytes(msg.data[2:6]), "little")
+        msg = bus.recv(timeout=0.0)
+    return newest
+
+
 def check_forged(work: Path) -> dict[str, object]:
     """The attacker listens and, for each heartbeat of sample k >= FORGE_FROM, cansends a
     ControlCommand with the counter of sample k + 1 (so it is on the bus before the real
@@ -140,11 +155,8 @@ def check_forged(work: Path) -> dict[str, object]:
 
         def attack() -> None:
             while not stop.is_set():
-                msg = bus.recv(timeout=0.2)
-                if msg is None or msg.data[6] & 0x0F != 1:  # RunState RUNNING only
-                    continue
-                k = int.from_bytes(bytes(msg.data[2:6]), "little")
-                if k < FORGE_FROM:
+                k = latest_heartbeat(bus)
+                if k is None or k < FORGE_FROM:
                     continue
                 frame = frames[(k + 1) % 16]  # ahead of the real controller: next sample's
                 subprocess.run(["cansend", CHANNEL,
@@ -300,19 +312,9 @@ def check_secoc(work: Path) -> dict[str, object]:
                                        *realtime(SECOC_RATE)),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
-        def latest_heartbeat() -> int | None:
-            """The newest RUNNING heartbeat's sample index (older queued ones are skipped)."""
-            newest = None
-            msg = bus.recv(timeout=0.2)
-            while msg is not None:
-                if msg.data[6] & 0x0F == RunState.RUNNING:
-                    newest = int.from_bytes(bytes(msg.data[2:6]), "little")
-                msg = bus.recv(timeout=0.0)
-            return newest
-
         def attack() -> None:
             while not stop.is_set():
-                k = latest_heartbeat()
+                k = latest_heartbeat(bus)
                 if k is None:
                     continue
                 ahead = (k + 1) % 16  # the next sample's counter: on the bus before the real one
@@ -345,6 +347,17 @@ def check_secoc(work: Path) -> dict[str, object]:
     return {**completed(run, out, err), "folder": str(folder), "sent": sent,
             "captured": {str(c): pair for c, pair in captured.items()},
             "key_hex": SECOC_KEY_HEX}  # fmt: skip
+
+
+def check_replace_controller(work: Path) -> dict[str, object]:
+    folder = work / "replace-controller"
+    key_file = work / "replace.key"
+    key_file.write_text(SECOC_KEY_HEX + "\n")
+    run = subprocess.run(canloop("run", *bench_args(REPLACE_STEPS, folder, "--auth", "on",
+                                                    "--key-file", str(key_file),
+                                                    "--faults", f"replace@{REPLACE_AT}")),
+                         capture_output=True, text=True, timeout=PROCESS_TIMEOUT)  # fmt: skip
+    return {**completed(run, run.stdout, run.stderr), "folder": str(folder)}
 
 
 def check_filters() -> dict[str, object]:
@@ -383,6 +396,7 @@ def main() -> int:
         "kill_plant": lambda: check_kill_plant(work),
         "kill_parent": lambda: check_kill_parent(work),
         "kill_controller": lambda: check_kill_controller(work),
+        "replace_controller": lambda: check_replace_controller(work),
         "secoc": lambda: check_secoc(work),
     }
     only = set(os.environ.get("CANLOOP_FAULT_CHECKS", "").split(",")) - {""}
