@@ -15,14 +15,16 @@ closed on normal end, errors, SIGINT and SIGTERM.
 Flood protection: each node's bus passes only the ids the DBC lists it as receiver of (kernel
 filters on SocketCAN); the recorder drains at most ``RECORD_BUDGET`` of a period per sample in
 real time; frames lost to full receive queues are counted (``dropped_frames``). End status
-(``run_status``): ``completed`` only if no safe stop and no controller loss happened; else
-``faulted`` with the reasons (exit code 3 in the CLI). A real-time loop stall beyond its bound
+(``run_status``): ``completed`` only if no safe stop, no controller loss and no controller
+replacement (``can_bridge/session.py``) happened; else ``faulted`` with the reasons (exit code
+3 in the CLI). A real-time loop stall beyond its bound
 is a ``warning`` (reported, not a fault: the plant does not advance while it stalls).
 """
 
 from __future__ import annotations
 
 import itertools
+import json
 import os
 import subprocess
 import sys
@@ -126,6 +128,10 @@ class BenchResult:
     dropped: dict[str, int | None] = field(default_factory=dict)
     plausibility: dict[str, object] = field(default_factory=dict)
     faults: dict[str, object] = field(default_factory=dict)
+    sessions: dict[str, object] = field(default_factory=dict)
+    """Controller identities the plant saw (``SessionReport.as_dict``)."""
+    controller_process: dict[str, object] = field(default_factory=dict)
+    """A separate controller process's final report (its last stdout line), if it gave one."""
 
     def summary(self) -> dict[str, object]:
         g = self.gateway
@@ -147,6 +153,7 @@ class BenchResult:
             "plant_safe_stop_at": g.safe_stop_at,
             "plant_safe_stop_reason": g.safe_stop_reason,
             "controller_safe_stop_commands": g.controller_safe_stops,
+            "controller_sessions": self.sessions,
             "auth": self.auth,
             "plant_rejections": self.plant_rejections,
             "plant_listener_errors": g.listener_errors,
@@ -158,6 +165,12 @@ class BenchResult:
             out["controller_rejections"] = self.controller_rejections
             out["controller_listener_errors"] = self.controller.listener_errors
             out["controller_exit_reason"] = self.controller.exit_reason
+        elif self.controller_process:
+            out["controller_samples"] = self.controller_process.get("samples")
+            out["controller_watchdog_stops"] = self.controller_process.get("watchdog_stops")
+            out["controller_rejections"] = self.controller_rejections
+            out["controller_listener_errors"] = self.controller_process.get("listener_errors")
+            out["controller_exit_reason"] = self.controller_process.get("exit_reason")
         return out
 
 
@@ -308,6 +321,7 @@ def run_bench(
     controller_faults = tuple(f for f in bench.faults if f.side == "controller")
     plant_faults = tuple(f for f in bench.faults if f.side == "plant")
     kill_at = min((f.start for f in controller_faults if f.kind == "kill"), default=None)
+    replace_at = frozenset(f.start for f in controller_faults if f.kind == "replace")
     wrappers: dict[str, FaultyBus] = {}
     buses: list[can.BusABC] = []
     proc: subprocess.Popen[str] | None = None
@@ -320,6 +334,8 @@ def run_bench(
     failure: Exception | None = None
     controller_died: list[str] = []
     ctrl_inner: can.BusABC | None = None
+    respawn: list[str] = []
+    process_report: dict[str, object] = {}
     plant = plant_factory(params)
     try:
         plant_bus = open_node_bus(interface, channel, receives="PlantGateway",
@@ -335,13 +351,14 @@ def run_bench(
                 default_ids=(codec_ids.message("VehiclePose").frame_id,),
                 cycle_id=codec_ids.message("BenchControl").frame_id)  # fmt: skip
         if separate and bench.spawn_controller:
-            passed = tuple(f for f in controller_faults if f.kind != "kill")
+            passed = tuple(f for f in controller_faults if f.kind not in ("kill", "replace"))
             argv = _controller_argv(law, interface, channel, ts, wheelbase_of(params),
                                     merged_gains, merged_options, stale_after,
                                     passed)  # fmt: skip
             argv += ["--bitrate", str(bench.bitrate)] if bench.bitrate else []
             argv += ["--fd"] if bench.fd else []
             proc = _start_controller_process(argv, bench.startup_timeout, key)
+            respawn = argv
         elif not separate:
             ctrl_bus = ctrl_inner = open_node_bus(interface, channel, receives="Controller",
                                                   bitrate=bench.bitrate, fd=bench.fd)
@@ -363,9 +380,16 @@ def run_bench(
                                plausibility=PlausibilityCheck(limits, ts))  # fmt: skip
 
         def before_sample(k: int) -> None:
-            """Kill fault on a controller process; notice a controller process that died."""
+            """Kill and replace faults; notice a controller process that died."""
+            nonlocal proc
+            if k in replace_at and node is not None:
+                node.request_restart()  # a fresh instance answers sample k
             if proc is None:
                 return
+            if k in replace_at and respawn and proc.poll() is None:
+                proc.kill()
+                proc.wait()
+                proc = _start_controller_process(respawn, bench.startup_timeout, key)
             if kill_at is not None and k == kill_at and proc.poll() is None:
                 proc.kill()
                 proc.wait()
@@ -400,6 +424,7 @@ def run_bench(
                             controller_died.append(f"controller process exited with code "
                                                    f"{proc.returncode} during the run")  # fmt: skip
                         _stop_controller_process(proc)
+                        process_report = _process_report(proc)
                     if interface != "virtual":
                         recorder.settle()
     finally:
@@ -420,6 +445,9 @@ def run_bench(
     if node is not None and ctrl_inner is not None:
         dropped["controller"] = dropped_frames(ctrl_inner)
     plausibility = {"limits": limits.as_dict(), "rejected": gateway.plausibility.as_dict()}  # type: ignore[union-attr]
+    plant_rejections = gateway.codec.rejections.as_dict()
+    controller_rejections = node.codec.rejections.as_dict() if node else (
+        process_report.get("rejections"))  # type: ignore[assignment]  # fmt: skip
     faults = {"specs": [f.text() for f in bench.faults],
               "injected": {side: dict(w.counts) for side, w in wrappers.items()}}  # fmt: skip
     run = RunResult(
@@ -429,16 +457,19 @@ def run_bench(
         meta={"samples_planned": n, "ts": ts, "fmi_version": fmi_version, "transport": "can",
               "mode": bench.mode, "status": status, "end_reasons": reasons, "warnings": warnings,
               "dropped_frames": dropped, "faults": faults["specs"],
+              "rejected_frames": {"plant": _nonzero(plant_rejections),
+                                  "controller": None if controller_rejections is None
+                                  else _nonzero(controller_rejections)},  # type: ignore[arg-type]
               **(solver_meta(controller) if node is not None else {})},
     )  # fmt: skip
     result = BenchResult(
         run=run, log_path=bench.log_path, frames_logged=recorder.frames, interface=interface,
         channel=channel, gateway=gateway.stats, controller=node.stats if node else None,
-        plant_rejections=gateway.codec.rejections.as_dict(),
-        controller_rejections=node.codec.rejections.as_dict() if node else None, timing=timing,
+        plant_rejections=plant_rejections, controller_rejections=controller_rejections,
+        timing=timing, controller_process=process_report,
         auth="off" if key is None else "on",
         status=status, end_reasons=reasons, dropped=dropped, plausibility=plausibility,
-        faults=faults, warnings=warnings,
+        faults=faults, warnings=warnings, sessions=gateway.sessions.report.as_dict(),
     )  # fmt: skip
     raise_if_failed(failure, result, run.meta, log.rows)
     return result
@@ -474,6 +505,7 @@ def end_reasons(
 ) -> list[str]:
     """Why a run that ran to its end is still not a clean run (empty: it is)."""
     reasons = list(controller_died)
+    reasons += gateway.replacements
     if gateway.safe_stop_at is not None:
         reasons.append(f"plant safe stop at t = {gateway.safe_stop_at:.2f} s: "
                        f"{gateway.safe_stop_reason}")  # fmt: skip
@@ -500,6 +532,20 @@ def run_status(completed: bool, failure: BaseException | None, reasons: list[str
     if not completed:
         return "interrupted"
     return "faulted" if reasons else "completed"
+
+
+def _nonzero(counts: Mapping[str, int]) -> dict[str, int]:
+    return {reason: count for reason, count in counts.items() if count}
+
+
+def _process_report(proc: subprocess.Popen[str]) -> dict[str, object]:
+    """The JSON report a ``canloop controller`` prints last on stdout ({} if none)."""
+    try:
+        lines = (proc.stdout.read() if proc.stdout is not None else "").strip().splitlines()
+        report = json.loads(lines[-1]) if lines else {}
+    except (OSError, ValueError):
+        return {}
+    return report if isinstance(report, dict) else {}
 
 
 def _stop_controller_process(proc: subprocess.Popen[str]) -> None:
