@@ -158,7 +158,7 @@ def pacing_jitter(period: float, samples: int) -> list[float]:
 
 
 def transport_latency(period: float, samples: int, frames_out: int = 7,
-                      frames_back: int = 3) -> list[float]:  # fmt: skip
+                      frames_back: int = 4) -> list[float]:  # fmt: skip
     """The bench's transport alone: the same pacing, bus and threads as a real-time run --
     ``frames_out`` frames to a thread that answers with ``frames_back`` -- but no codec, no
     law, no plant: the floor of the pose->command latency on this machine."""
@@ -352,7 +352,7 @@ def main() -> int:
                   f"{figures['latency_p99_ms'] / figures['law_p99_ms']:.1f}")
             print(f"  transport alone p50/p99 {figures['transport_p50_ms']:7.3f} / "
                   f"{figures['transport_p99_ms']:7.3f} ms   (the same pacing, bus and threads, "
-                  f"7 frames out, 3 back, no codec or law)")
+                  f"7 frames out, 4 back, no codec or law)")
             print(f"  late answers {figures['late_answers']:.0f}, missed commands "
                   f"{figures['missed_commands']:.0f} (medians); runs with a safe stop "
                   f"{figures['safe_stops']:.0f} of {args.realtime_repeats}")

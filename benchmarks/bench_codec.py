@@ -3,8 +3,8 @@ against cantools (the codec's oracle) in the same run.
 
     python benchmarks/bench_codec.py [--repeats 7] [--samples 2000]
 
-One sample = the 10 frames of one step (BenchControl, 3 pose, 3 reference, ControlCommand,
-2 diagnostics). Per sample:
+One sample = the 11 frames of one step (BenchControl, 3 pose, 3 reference, ControlCommand,
+ControllerSession, 2 diagnostics). Per sample:
 
 - compiled: ``Codec.encode_*`` (domain values -> E2E-protected ``can.Message`` frames), then
   ``Codec.decode`` of each frame (format, id, length, CRC, range, alive counter -> ``Decoded``);
@@ -13,7 +13,7 @@ One sample = the 10 frames of one step (BenchControl, 3 pose, 3 reference, Contr
   ``Message.decode`` and the strict range check of the decoded values (``codec.oracle``).
 
 Also: the DBC quantisation of one sample (what ``sim --quantize`` does per step) both ways, and
-the compiled codec with SecOC on (+2 authenticator PDUs, 2 AES-CMACs each way). Medians of
+the compiled codec with SecOC on (+3 authenticator PDUs, 3 AES-CMACs each way). Medians of
 ``--repeats`` timings of ``--samples`` samples; target (issue 14): <= 20 us per sample.
 """
 
@@ -36,6 +36,7 @@ from can_bridge.codec import (
     SecOCKey,
     oracle,
 )
+from can_bridge.session import AGE_SIGNAL, ID_SIGNAL, SESSION_MESSAGE, session_frames
 from core.types import Command, ReferenceSample, VehiclePose
 from dbc import e2e_data_id
 
@@ -43,15 +44,17 @@ TARGET_US = 20.0
 POSE = VehiclePose(12.345, -4.567, 0.7, 2.5, 0.1, 0.05)
 REFERENCE = ReferenceSample(12.3, -4.5, 0.69, 2.6, 0.11, 0.2, -0.1, 3.2)
 COMMAND = Command(0.05, 2.4)
+SESSION_ID = 0x5EC0_1D42
 DIAGNOSTICS = {"xe": 0.01, "ye": 0.02, "theta_e": -0.001, "s1": 0.1, "s2": -0.2, "status": 3}
 
 
 def compiled_sample(codec: Codec, receiver: Codec, k: int) -> int:
-    """Encode and decode the 10 frames of sample k with the compiled codec."""
+    """Encode and decode the 11 frames of sample k with the compiled codec."""
     c = k % 16
     frames = [codec.encode_bench_control(k, RunState.RUNNING, 0.1), *codec.encode_pose(POSE, c),
               *codec.encode_reference(REFERENCE, c),
               codec.encode_command(COMMAND, ControlMode.TRACKING, c),
+              *session_frames(codec, SESSION_ID, k, c, k),
               *codec.encode_diagnostics(DIAGNOSTICS, c)]  # fmt: skip
     accepted = 0
     for frame in frames:
@@ -60,12 +63,14 @@ def compiled_sample(codec: Codec, receiver: Codec, k: int) -> int:
 
 
 def secured_sample(codec: Codec, receiver: Codec, k: int) -> int:
-    """The same with SecOC: BenchControl and ControlCommand each followed by their PDU."""
+    """The same with SecOC: BenchControl, ControlCommand and ControllerSession each followed
+    by their PDU."""
     c = k % 16
     bench = codec.encode_bench_control(k, RunState.RUNNING, 0.1)
     command = codec.encode_command(COMMAND, ControlMode.TRACKING, c)
     frames = [bench, *codec.secure(bench, k), *codec.encode_pose(POSE, c),
               *codec.encode_reference(REFERENCE, c), command, *codec.secure(command, k),
+              *session_frames(codec, SESSION_ID, k, c, k),
               *codec.encode_diagnostics(DIAGNOSTICS, c)]  # fmt: skip
     accepted = 0
     for frame in frames:
@@ -93,11 +98,13 @@ def signals_by_message(codec: Codec, k: int) -> list[tuple[object, dict[str, flo
             signals = {signal: fields[kind][field] for field, (message, signal)
                        in SIGNAL_MAP[kind].items() if message == name}  # fmt: skip
             out.append((codec.message(name), signals))
+        if kind is SampleKind.COMMAND:
+            out.append((codec.message(SESSION_MESSAGE), {ID_SIGNAL: SESSION_ID, AGE_SIGNAL: k}))
     return out
 
 
 def cantools_sample(plan: list[tuple[object, dict[str, float]]], k: int) -> int:
-    """Encode and decode the same 10 frames with cantools only."""
+    """Encode and decode the same 11 frames with cantools only."""
     c = k % 16
     frames = [can.Message(arbitration_id=message.frame_id, is_extended_id=False,  # type: ignore
                           data=oracle.encode(message, signals, c))  # type: ignore[arg-type]
@@ -121,8 +128,9 @@ def compiled_quantize(codec: Codec) -> None:
 
 
 def cantools_quantize(plan: list[tuple[object, dict[str, float]]]) -> None:
-    for message, signals in plan[1:]:  # what sim --quantize quantises: all but BenchControl
-        oracle.decode(message, oracle.encode(message, signals, 0))  # type: ignore[arg-type]
+    for message, signals in plan[1:]:  # what sim --quantize quantises: the sample kinds
+        if message.name != SESSION_MESSAGE:  # type: ignore[attr-defined]
+            oracle.decode(message, oracle.encode(message, signals, 0))  # type: ignore[arg-type]
 
 
 def per_sample_us(actions: dict[str, object], samples: int, repeats: int) -> dict[str, float]:
@@ -148,7 +156,7 @@ def main() -> int:
         parser.error("--repeats and --samples must be >= 1")
     sender, receiver = Codec(), Codec()
     plan = signals_by_message(sender, 0)
-    assert compiled_sample(Codec(), Codec(), 0) == cantools_sample(plan, 0) == len(plan) == 10
+    assert compiled_sample(Codec(), Codec(), 0) == cantools_sample(plan, 0) == len(plan) == 11
     key = SecOCKey(bytes(range(16)), "benchmark")
     secured_tx, secured_rx = Codec(authenticator=Authenticator(key)), Codec(
         authenticator=Authenticator(key))  # fmt: skip
@@ -167,7 +175,7 @@ def main() -> int:
           f"{args.samples} samples, us per sample")
     print(f"  encode + decode, compiled   {fast:8.1f} us   cantools {slow:8.1f} us   "
           f"ratio {slow / fast:5.1f}x   target <= {TARGET_US:g} us: {verdict}")
-    print(f"  ... with SecOC (+2 PDUs)    {secured:8.1f} us   ({secured - fast:+.1f} us for 2 "
+    print(f"  ... with SecOC (+3 PDUs)    {secured:8.1f} us   ({secured - fast:+.1f} us for 3 "
           "CMACs each way)")
     print(f"  quantize (sim --quantize)   {q_fast:8.1f} us   cantools {q_slow:8.1f} us   "
           f"ratio {q_slow / q_fast:5.1f}x")

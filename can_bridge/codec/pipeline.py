@@ -289,18 +289,20 @@ class Codec:
         """
         spec = self._spec(message_name)
         for name, value in signals.items():
-            _finite(f"{message_name}.{name}", value)
+            if value.__class__ is not float or value - value != 0.0:  # not a plain finite float
+                _finite(f"{message_name}.{name}", value)
         _check_counter(counter)
         if saturate:
             signals = self.clamp(message_name, signals)
-        unknown = sorted(set(signals) - set(spec.layouts))
-        if unknown:
+        layouts = spec.layouts
+        if any(name not in layouts for name in signals):
+            unknown = sorted(set(signals) - set(layouts))
             raise ValueError(f"cannot encode {message_name}: unknown signals {unknown}")
-        values = []
-        for name in spec.data_signals:
-            if name not in signals:
-                raise ValueError(f"cannot encode {message_name}: signal {name!r} missing")
-            values.append(signals[name])
+        try:
+            values = [signals[name] for name in spec.data_signals]
+        except KeyError as missing:
+            raise ValueError(f"cannot encode {message_name}: signal {missing.args[0]!r} "
+                             "missing") from None  # fmt: skip
         return self._frame(spec, spec.encode(*values, counter), timestamp)
 
     @staticmethod
