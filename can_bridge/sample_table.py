@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import can
 
@@ -29,12 +29,16 @@ from can_bridge.codec import (
     SampleKind,
 )
 from can_bridge.logs import MAX_EXAMPLES
+from can_bridge.session import AGE_SIGNAL, ID_SIGNAL, SESSION_MESSAGE, SessionReport
 
 ANSWER_KINDS = (SampleKind.COMMAND, SampleKind.DIAGNOSTICS)
 """What the controller sends; every other frame of the log is the plant side (its inputs)."""
 
 CONTROLLER_NODE = "Controller"
 """The DBC node whose frames are the answers (``answer_frame_ids``)."""
+
+CONTROLLER_REPLACED = "controller_replaced"
+"""Defect: the log's ControllerSession frames show another controller (or a restart) mid-run."""
 
 ANSWER_LOOKBACK = 16
 """An answer belongs to one of the last 16 samples: the alive counter repeats after 16."""
@@ -72,6 +76,8 @@ class SampleTable:
     finished: bool
     has_bench_control: bool
     sample_period: float | None
+    sessions: SessionReport = field(default_factory=SessionReport)
+    """The controller identities the log's ControllerSession frames announce."""
 
     def by_index(self) -> dict[int, SampleRecord]:
         return {record.index: record for record in self.samples}
@@ -93,15 +99,13 @@ class _TableBuilder:
         self.examples: dict[str, list[str]] = {}
         self.finished = False
         self.has_bench = False
+        self.sessions = SessionReport()
         self.sample_period: float | None = None
         self.last_frame: dict[int, can.Message] = {}
         """The last frame of each id that passed its checks (a secured frame is accepted only
         when its authenticator PDU arrives: ``raw`` keeps the secured frame itself)."""
         self.raw: dict[str, can.Message] = {}
         """The last accepted frame of each message: the frames of a sample just completed."""
-        self.last_frame: dict[int, can.Message] = {}
-        """The last frame of each id that passed its checks (a secured frame is accepted when
-        its authenticator PDU arrives: ``raw`` keeps the secured frame itself)."""
 
     def note(self, reason: str, detail: str) -> None:
         self.defects[reason] += 1
@@ -119,7 +123,13 @@ class _TableBuilder:
             return  # a secured frame awaiting its authenticator PDU, or an unverified PDU
         self.raw[decoded.message_name] = self.last_frame[decoded.frame_id]
         if self.codec.kind_of(decoded.message_name) is None:
-            return  # of no sample kind (ControllerSession: can_bridge/session.py)
+            if decoded.message_name == SESSION_MESSAGE:  # who answered (can_bridge/session.py)
+                sample = self.current.index if self.current is not None else len(self.records)
+                line = self.sessions.announce(int(decoded.signals[ID_SIGNAL]),
+                                              int(decoded.signals[AGE_SIGNAL]), sample)
+                if line is not None:
+                    self.note(CONTROLLER_REPLACED, f"t = {decoded.timestamp:.3f} s: {line}")
+            return
         sample = self.assembler.add(decoded)
         if sample is None:
             return
@@ -211,7 +221,7 @@ def sample_table(frames: Iterable[can.Message], codec: Codec | None = None) -> S
         samples=builder.records, defects=builder.defects, examples=builder.examples,
         frames=count, accepted=sum(builder.codec.accepted.values()),
         finished=builder.finished, has_bench_control=builder.has_bench,
-        sample_period=builder.sample_period,
+        sample_period=builder.sample_period, sessions=builder.sessions,
     )  # fmt: skip
 
 

@@ -67,6 +67,28 @@ class SessionReport:
     ages: dict[int, int] = field(default_factory=dict)
     """Newest age announced per identity."""
 
+    def announce(self, session_id: int, age: int, sample: int) -> str | None:
+        """Record one verified announcement seen during ``sample``; the replacement line if
+        it shows a replaced (or restarted) controller, else None (module docstring)."""
+        self.announcements += 1
+        previous = self.ages.get(session_id)
+        self.ages[session_id] = age if previous is None else max(previous, age)
+        if self.latched is None:
+            self.latched = session_id
+            return None
+        if previous is None:
+            line = (f"controller replaced at sample {sample}: session 0x{self.latched:08X} -> "
+                    f"0x{session_id:08X} (age {age})")  # fmt: skip
+        elif age + RESTART_MARGIN < previous:
+            self.ages[session_id] = age
+            line = (f"controller restarted at sample {sample}: session 0x{session_id:08X} age "
+                    f"{previous} -> {age}")  # fmt: skip
+        else:
+            return None
+        self.replacements.append(line)
+        self.replaced_at.append(sample)
+        return line
+
     def as_dict(self) -> dict[str, object]:
         return {
             "latched": None if self.latched is None else f"0x{self.latched:08X}",
@@ -132,24 +154,5 @@ class SessionMonitor:
                                msg.timestamp), sample)  # fmt: skip
 
     def _announce(self, decoded: Decoded, sample: int) -> None:
-        report = self.report
-        session_id = int(decoded.signals[ID_SIGNAL])
-        age = int(decoded.signals[AGE_SIGNAL])
-        report.announcements += 1
-        previous = report.ages.get(session_id)
-        report.ages[session_id] = age if previous is None else max(previous, age)
-        if report.latched is None:
-            report.latched = session_id
-            return
-        if previous is None:
-            report.replacements.append(
-                f"controller replaced at sample {sample}: session 0x{report.latched:08X} -> "
-                f"0x{session_id:08X} (age {age})")  # fmt: skip
-        elif age + RESTART_MARGIN < previous:
-            report.ages[session_id] = age
-            report.replacements.append(
-                f"controller restarted at sample {sample}: session 0x{session_id:08X} age "
-                f"{previous} -> {age}")  # fmt: skip
-        else:
-            return
-        report.replaced_at.append(sample)
+        self.report.announce(int(decoded.signals[ID_SIGNAL]), int(decoded.signals[AGE_SIGNAL]),
+                             sample)  # fmt: skip

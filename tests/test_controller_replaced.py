@@ -272,3 +272,33 @@ def test_without_secoc_a_forged_announcement_is_taken_at_its_word() -> None:
         loop.close()
     assert loop.status()[1] == [f"controller replaced at sample 5: session "
                                 f"0x{node[0].session_id:08X} -> 0x00000BAD (age 0)"]  # fmt: skip
+
+
+def test_a_replay_of_a_log_whose_controller_was_replaced_says_so(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The recorded log's ControllerSession frames show the replacement: ``canloop replay``
+    names it as a defect of the recording (exit 2: not a trusted reference) unless allowed;
+    a log of one controller has no such defect."""
+    from can_bridge.logs import read_log
+    from can_bridge.sample_table import CONTROLLER_REPLACED, sample_table
+
+    replaced, normal = tmp_path / "replaced", tmp_path / "normal"
+    assert main(["run", "--scenario", "paper", "--steps", "30", "--no-plots", "-o",
+                 str(replaced), "--faults", "replace@10"]) == FAULTED_EXIT  # fmt: skip
+    assert main(["run", "--scenario", "paper", "--steps", "30", "--no-plots", "-o",
+                 str(normal)]) == 0  # fmt: skip
+    table = sample_table(read_log(replaced / "bus.log").frames)
+    assert table.defects[CONTROLLER_REPLACED] == 1
+    assert table.sessions.replaced_at == [10] and len(table.sessions.ages) == 2
+    (example,) = table.examples[CONTROLLER_REPLACED]
+    assert "controller replaced at sample 10: session 0x" in example
+    clean = sample_table(read_log(normal / "bus.log").frames)
+    assert CONTROLLER_REPLACED not in clean.defects and len(clean.sessions.ages) == 1
+    capsys.readouterr()
+    assert main(["replay", str(replaced / "bus.log")]) == 2
+    out = capsys.readouterr().out
+    assert "controller_replaced" in out
+    assert main(["replay", str(replaced / "bus.log"),
+                 "--allow", CONTROLLER_REPLACED]) == 0  # fmt: skip
+    assert main(["replay", str(normal / "bus.log")]) == 0

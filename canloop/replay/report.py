@@ -49,10 +49,12 @@ def known_reasons() -> tuple[str, ...]:
     """Every defect reason a replay can report (what ``--allow`` accepts)."""
     from can_bridge.codec import RejectReason, SampleKind
     from can_bridge.logs import ReadDefect
+    from can_bridge.sample_table import CONTROLLER_REPLACED
 
     base = [r.value for r in RejectReason]
     base += [ReadDefect.CORRUPT_LINE, ReadDefect.READ_ERROR, ReadDefect.TRUNCATED]
-    base += ["duplicate_sample", "safe_stop_command", "orphan_answer", "incomplete_inputs"]
+    base += ["duplicate_sample", "safe_stop_command", "orphan_answer", "incomplete_inputs",
+             CONTROLLER_REPLACED]
     base += [f"incomplete_{kind.value}" for kind in SampleKind]
     replay_only = [REPLAY_PREFIX + reason for reason in base]
     return tuple(dict.fromkeys(
