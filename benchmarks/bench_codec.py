@@ -133,6 +133,37 @@ def cantools_quantize(plan: list[tuple[object, dict[str, float]]]) -> None:
             oracle.decode(message, oracle.encode(message, signals, 0))  # type: ignore[arg-type]
 
 
+def breakdown_us(codec: Codec, receiver: Codec, repeats: int) -> dict[str, float]:
+    """Median us of each step one frame takes (VehiclePose, its 2 signals), alone: what a
+    sample's 11 frames are made of, and the floor of each step in CPython."""
+    import itertools
+    import timeit
+
+    from can_bridge.codec.frame import new_frame
+
+    spec = codec.compiled("VehiclePose")
+    frame = codec.encode_pose(POSE, 3)[0]
+    payload = bytes(frame.data)
+    tracker = receiver.tracker
+    # in sequence, as on the bus: counters 0..15 over and over (each one the next expected)
+    counters = itertools.cycle(range(16))
+    frames = itertools.cycle([codec.encode_pose(POSE, c)[0] for c in range(16)])
+    steps = {
+        "generated encode: range, round, pack, CRC, bytes": lambda: spec.encode(12.345, -4.567, 3),
+        "  of which the unrolled table CRC-8": lambda: spec.crc(payload),
+        "can.Message built slot by slot (frame.py)": lambda: new_frame(0x110, 8, payload),
+        "bytes(frame.data)": lambda: bytes(frame.data),
+        "generated decode: unpack, scale, range, dict": lambda: spec.decode(payload),
+        "alive-counter state machine (e2e.py)": lambda: tracker.check(0x110, next(counters)),
+        "Decoded result object": lambda: Decoded("VehiclePose", 0x110, {}, 3, 0.0),
+        "Codec.decode of the frame, whole (all the checks)": lambda: receiver.decode(next(frames)),
+        "an empty Python function call (the interpreter's floor)": lambda: None,
+    }  # fmt: skip
+    number = 20000
+    return {name: min(timeit.repeat(action, number=number, repeat=max(repeats, 3))) / number
+            * 1e6 for name, action in steps.items()}  # fmt: skip
+
+
 def per_sample_us(actions: dict[str, object], samples: int, repeats: int) -> dict[str, float]:
     """Median us per sample of each action; the variants interleaved within every repeat, so
     that a noisy spell of the shared machine hits all of them alike."""
@@ -179,6 +210,9 @@ def main() -> int:
           "CMACs each way)")
     print(f"  quantize (sim --quantize)   {q_fast:8.1f} us   cantools {q_slow:8.1f} us   "
           f"ratio {q_slow / q_fast:5.1f}x")
+    print("one frame step by step (VehiclePose, best of the repeats), us:")
+    for name, us in breakdown_us(sender, Codec(), args.repeats).items():
+        print(f"  {name:<58} {us:6.2f}")
     return 0
 
 
