@@ -20,7 +20,6 @@ from pathlib import Path
 
 from timing import median_seconds
 
-from can_bridge.codec import Codec, PayloadChecks
 from can_bridge.logs import read_log
 from can_bridge.sample_table import replayed_table, sample_table
 from canloop.bench import BenchOptions, run_bench
@@ -99,10 +98,8 @@ def main() -> None:
         def replay() -> int:
             controller, _, _ = resolve_controller(scenario, args.law, None, None, params)
             log = read_log(log_path)
-            checked = PayloadChecks()  # as canloop replay: each payload checked once
-            recorded = sample_table(log.frames, Codec(checked=checked))
-            replayed = replayed_table(replay_offline(log.frames, controller, scenario.ts,
-                                                     checked=checked).frames, checked=checked)
+            recorded = sample_table(log.frames)
+            replayed = replayed_table(replay_offline(log.frames, controller, scenario.ts).frames)
             comparison = compare_tables(recorded, replayed)
             if comparison.counts[Outcome.MATCH] != samples:  # a benchmark of a failing replay
                 raise SystemExit(f"replay does not match: {dict(comparison.counts)}")

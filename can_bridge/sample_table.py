@@ -22,7 +22,6 @@ from can_bridge.codec import (
     CommandSample,
     ControlMode,
     Decoded,
-    PayloadChecks,
     Rejection,
     RunState,
     SampleAssembler,
@@ -225,18 +224,16 @@ def sample_table(frames: Iterable[can.Message], codec: Codec | None = None) -> S
     )  # fmt: skip
 
 
-def replayed_table(frames: Iterable[can.Message], authenticator: Authenticator | None = None,
-                   checked: PayloadChecks | None = None) -> SampleTable:  # fmt: skip
+def replayed_table(frames: Iterable[can.Message],
+                   authenticator: Authenticator | None = None) -> SampleTable:  # fmt: skip
     """``sample_table`` of a replayed log: alive-counter gaps accepted (any step but 0).
 
     The replaying controller decided for itself which samples it could answer; a sample it
     could not answer leaves a gap in its answers' counters, which must not also reject the
     next answer (the recorded log keeps the strict check: that is what the plant saw).
-    ``authenticator``: verify the SecOC PDUs too (the replay's own key). ``checked``: the
-    replay's shared stateless checks (``Codec``).
+    ``authenticator``: verify the SecOC PDUs too (the replay's own key).
     """
-    codec = Codec(max_delta_counter=REPLAYED_MAX_DELTA, authenticator=authenticator,
-                  checked=checked)  # fmt: skip
+    codec = Codec(max_delta_counter=REPLAYED_MAX_DELTA, authenticator=authenticator)
     return sample_table(frames, codec)
 
 

@@ -14,7 +14,7 @@ One thing per file:
 """
 
 from can_bridge.codec.assembler import SampleAssembler
-from can_bridge.codec.pipeline import Codec, PayloadChecks
+from can_bridge.codec.pipeline import Codec
 from can_bridge.codec.rejections import Rejection, RejectionCounter, RejectReason
 from can_bridge.codec.schema import (
     COUNTER_SUFFIX,
@@ -57,7 +57,6 @@ __all__ = [
     "ControlMode",
     "Decoded",
     "DiagnosticStatus",
-    "PayloadChecks",
     "RejectReason",
     "Rejection",
     "RejectionCounter",

@@ -58,12 +58,6 @@ from core.types import Command, ReferenceSample, VehiclePose
 from dbc import e2e_data_id, load_database
 
 _TWO_PI = 2.0 * math.pi
-_UNCHECKED = object()
-
-PayloadChecks = dict[tuple[int, bytes], "tuple[int, dict[str, float]] | None"]
-"""(frame id, payload) -> (counter, signals by name) of a payload that passed the CRC and
-range checks, None if it failed one: ``Codec.decode``'s stateless result, shared by the codecs
-given the same dict (values are shared too: callers never mutate ``Decoded.signals``)."""
 _OK = e2e.CounterStatus.OK
 _isfinite = math.isfinite
 
@@ -199,8 +193,6 @@ class Codec:
     authenticator: SecOC key and freshness state (``secoc.Authenticator``); with it the
     secured messages (those with an authenticator PDU in the DBC) are sent with their
     authenticator PDU (``secure``) and accepted only with a valid MAC and fresh freshness.
-    checked: a ``PayloadChecks`` shared with other codecs that decode the same frames (a
-    replay's passes over one log): each payload's stateless checks run once among them.
     ``decode`` is stateful (counter tracking, ``rejections``, ``accepted``); encoding and
     ``quantize_*`` are not.
     """
@@ -212,10 +204,8 @@ class Codec:
         max_delta_counter: int = 1,
         sync_frames: int = e2e.DEFAULT_SYNC_FRAMES,
         authenticator: Authenticator | None = None,
-        checked: PayloadChecks | None = None,
     ) -> None:
         self.db = db if db is not None else _project_database()
-        self._checked = checked
         static = _static(self.db)
         self._by_name, self._by_id = static.by_name, static.by_id
         self._kind_of, self._messages_of = static.kind_of, static.messages_of
@@ -468,26 +458,19 @@ class Codec:
                 or msg.is_extended_id or frame_id in self._secoc_ids
                 or msg.dlc != spec.length or len(data) != spec.length):  # fmt: skip
             data = bytes(data)
-            checked = self._checked
-            if checked is None:
-                decoded = spec.decode(data) if data[0] == spec.crc(data) else None
-            else:
-                key = (frame_id, data)
-                decoded = checked.get(key, _UNCHECKED)
-                if decoded is _UNCHECKED:
-                    decoded = spec.decode(data) if data[0] == spec.crc(data) else None
-                    checked[key] = decoded
-            if decoded is not None:
-                counter, signals = decoded
-                status = self.tracker.check(frame_id, counter)
-                name = spec.name
-                if status is _OK or status.accepted:
-                    accepted = self.accepted
-                    accepted[name] = accepted.get(name, 0) + 1
-                    return Decoded(name, frame_id, signals, counter, msg.timestamp)
-                detail = f"{name}: alive counter {counter} {status.value}"
-                self.rejections.add(RejectReason.COUNTER)
-                return Rejection(RejectReason.COUNTER, frame_id, detail, msg.timestamp)
+            if data[0] == spec.crc(data):
+                decoded = spec.decode(data)
+                if decoded is not None:
+                    counter, signals = decoded
+                    status = self.tracker.check(frame_id, counter)
+                    name = spec.name
+                    if status is _OK or status.accepted:
+                        accepted = self.accepted
+                        accepted[name] = accepted.get(name, 0) + 1
+                        return Decoded(name, frame_id, signals, counter, msg.timestamp)
+                    detail = f"{name}: alive counter {counter} {status.value}"
+                    self.rejections.add(RejectReason.COUNTER)
+                    return Rejection(RejectReason.COUNTER, frame_id, detail, msg.timestamp)
         result = self._decode_checked(msg)
         cls = result.__class__
         if cls is Decoded:

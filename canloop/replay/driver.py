@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import can
 
-from can_bridge.codec import Authenticator, Codec, PayloadChecks
+from can_bridge.codec import Authenticator, Codec
 from can_bridge.controller_node import ControllerNode
 from can_bridge.sample_table import plant_side
 from core.controller import Controller
@@ -44,20 +44,19 @@ class OfflineReplay:
 
 def replay_offline(
     frames: Sequence[can.Message], controller: Controller, ts: float,
-    authenticator: Authenticator | None = None, checked: PayloadChecks | None = None,
+    authenticator: Authenticator | None = None,
 ) -> OfflineReplay:  # fmt: skip
     """Feed the plant side of ``frames`` into a fresh ControllerNode, in recorded order.
 
     Each answer is inserted right after the input frame that completed its sample, as on a
     live bus; deterministic and as fast as the law runs (no clock, hence no watchdog).
     ``authenticator``: the node verifies BenchControl and signs its commands (SecOC).
-    ``checked``: stateless checks shared with the replay's tables (``Codec``).
     """
     if not ts > 0.0:
         raise ValueError(f"sample period must be positive, got {ts!r}")
     replayed: list[can.Message] = []
     node = ControllerNode(controller, replayed.append, ts,
-                          codec=Codec(authenticator=authenticator, checked=checked))  # fmt: skip
+                          codec=Codec(authenticator=authenticator))  # fmt: skip
     for msg in plant_side(frames, node.codec):
         replayed.append(msg)
         try:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import can
 
-from can_bridge.codec import Authenticator, Codec, PayloadChecks, SecOCKey
+from can_bridge.codec import Authenticator, Codec, SecOCKey
 from can_bridge.codec.secoc import KEY_ENV
 from canloop.options import resolve_auth
 from core.errors import CanloopError
@@ -118,9 +118,7 @@ def replay_one(args: argparse.Namespace, log_path: Path, codec: Codec,
     from controllers.registry import make_controller
 
     log = read_log(log_path)
-    checked = PayloadChecks()  # each payload's CRC and range checks run once for the 3 passes
-    recorded_codec = Codec(authenticator=None if key is None else Authenticator(key),
-                           checked=checked)  # fmt: skip
+    recorded_codec = Codec(authenticator=None if key is None else Authenticator(key))
     recorded = sample_table(log.frames, recorded_codec)
     authentication = _authentication(recorded_codec, key is not None)
     target, controller_errors = "offline", []
@@ -132,7 +130,7 @@ def replay_one(args: argparse.Namespace, log_path: Path, codec: Codec,
         except (ValueError, TypeError) as error:
             raise CanloopError(f"controller ({config['source']}): {error}") from None
         offline = replay_offline(log.frames, controller, config["ts"],
-                                 None if key is None else Authenticator(key), checked)  # fmt: skip
+                                 None if key is None else Authenticator(key))  # fmt: skip
         replayed_frames, controller_errors = offline.frames, offline.controller_errors
     else:
         interface, channel = resolve_bus_config(*_bus_spec(args.onto))
@@ -148,8 +146,7 @@ def replay_one(args: argparse.Namespace, log_path: Path, codec: Codec,
                 capture.shutdown()
         finally:
             player.shutdown()
-    replayed = replayed_table(replayed_frames, None if key is None else Authenticator(key),
-                              checked)  # fmt: skip
+    replayed = replayed_table(replayed_frames, None if key is None else Authenticator(key))
     result = ReplayResult(
         log=log, recorded=recorded, replayed=replayed,
         comparison=compare_tables(recorded, replayed, tolerances, codec, ignore),
