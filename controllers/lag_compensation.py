@@ -104,7 +104,11 @@ class LagCompensated:
         check_step_inputs(measurement, reference, dt)
         horizon = self.options.lag_tau + self.options.lag_delay * dt
         held = self._previous or Command(measurement.steering_angle, measurement.speed)
-        predicted = predict_pose(measurement, held, horizon, self.wheelbase, self.options.lag_tau)
+        try:
+            predicted = predict_pose(measurement, held, horizon, self.wheelbase,
+                                     self.options.lag_tau)  # fmt: skip
+        except ValueError:  # math.cos of an overflowed yaw (absurd inputs)
+            predicted = measurement
         ahead = advance_reference(reference, horizon)
         if not all(map(math.isfinite, (predicted.x, predicted.y, predicted.yaw,
                                        predicted.speed, predicted.yaw_rate))):  # fmt: skip

@@ -430,6 +430,15 @@ def test_predict_pose_relaxes_the_actuators_with_tau() -> None:
     assert predict_pose(pose, Command(0.2, 4.0), 0.0, L, 0.1) is pose
 
 
+def test_predict_pose_takes_one_midpoint_step_below_10_ms() -> None:
+    """H = 5 ms: one step, the distance by the trapezoid of v (midpoint speed) -- hand value."""
+    pose = VehiclePose(0.0, 0.0, 0.0, 2.0, 0.0, 0.0)
+    predicted = predict_pose(pose, Command(0.0, 4.0), 0.005, L, 0.1)
+    v_end = 4.0 - 2.0 * math.exp(-0.05)
+    assert predicted.speed == pytest.approx(v_end, rel=1e-12)
+    assert predicted.x == pytest.approx(0.005 * 0.5 * (2.0 + v_end), rel=1e-12)
+
+
 def test_lag_wrapper_predicts_from_the_previous_command_and_reset_forgets_it() -> None:
     options = LagCompensationOptions(lag_compensation="predict", lag_tau=0.1, lag_delay=0.5)
     seen: list[tuple[VehiclePose, ReferenceSample]] = []
@@ -463,3 +472,10 @@ def test_lag_wrapper_predicts_from_the_previous_command_and_reset_forgets_it() -
     assert seen == [(first_pose, first_ref)]  # inner reset, previous command forgotten
     with pytest.raises(ValueError, match=r"^wheelbase must be > 0, got -1.0$"):
         LagCompensated(Recorder(), -1.0, options, "recorder")
+    # a prediction that overflows (1e308 m/s, tan(1.5) = 14) is dropped: the law gets the
+    # measurement itself
+    absurd = VehiclePose(0.0, 0.0, 0.0, 1e308, 0.0, 1.5)
+    LagCompensated(Recorder(), L, options, "recorder").step(absurd, ref, 0.1)
+    assert seen[-1][0] is absurd
+    scheduled = make_controller("lyapunov-scheduled")  # was: ValueError "math domain error"
+    assert math.isfinite(scheduled.step(absurd, ref, 0.1).speed)
