@@ -39,7 +39,7 @@ from controllers.pure_pursuit import (
 )
 from controllers.registry import INTERNAL_KEYS, make_controller
 from controllers.stanley import StanleyController, StanleyGains, StanleyOptions, front_axle_image
-from core.error_model import TrackingError
+from core.error_model import TrackingError, reference_frame_errors
 from core.status import ControllerStatus
 from core.types import Command, ReferenceSample, VehiclePose
 
@@ -479,3 +479,134 @@ def test_lag_wrapper_predicts_from_the_previous_command_and_reset_forgets_it() -
     assert seen[-1][0] is absurd
     scheduled = make_controller("lyapunov-scheduled")  # was: ValueError "math domain error"
     assert math.isfinite(scheduled.step(absurd, ref, 0.1).speed)
+
+
+# --- MPC: the QP against an independent condensed least-squares formulation ---------------------
+
+
+def _mpc_reference_solution(pose: VehiclePose, ref: ReferenceSample, previous: Command,
+                            ts: float, gains: MpcGains, o: MpcOptions) -> np.ndarray:
+    """The MPC's QP of the module docstring without its (inactive) constraints, built here
+    from the continuous model (ZOH by the exponential series), condensed and solved by least
+    squares: returns u_0 = (phi_c, v_c)."""
+    n, tau_s, tau_v = o.horizon, o.steering_lag, o.speed_lag
+    t = np.minimum(np.arange(n) * ts, o.preview_extrapolation)
+    v_d = np.maximum(ref.speed + ref.accel * t, 0.0)
+    w_d = np.where(v_d > 0.1, ref.yaw_rate + ref.yaw_accel * t, 0.0)
+    phi_d = np.arctan(L * np.where(v_d > 0.1, w_d / np.maximum(v_d, 0.1), 0.0))
+    stages = []
+    for k in range(n):
+        v_lin = max(v_d[k], o.model_speed_min)
+        a1, a2 = v_lin / (L * math.cos(phi_d[k]) ** 2), math.tan(phi_d[k]) / L
+        m = np.zeros((8, 8))  # [x (5), u (2), 1]
+        m[0, 1], m[0, 4], m[0, 7] = w_d[k], 1.0, -v_d[k]
+        m[1, 0], m[1, 2] = -w_d[k], v_lin
+        m[2, 3], m[2, 4], m[2, 7] = a1, a2, -a1 * phi_d[k] - a2 * v_d[k]
+        m[3, 3], m[3, 5] = -1.0 / tau_s, 1.0 / tau_s
+        m[4, 4], m[4, 6] = -1.0 / tau_v, 1.0 / tau_v
+        e = _expm_series(m * ts, 60)
+        stages.append((e[:5, :5], e[:5, 5:7], e[:5, 7]))
+    error = reference_frame_errors(pose, ref)
+    x = np.array([error.xe, error.ye, error.theta_e, pose.steering_angle, pose.speed])
+    # x_{k+1} = F_k U + f_k, U = (u_0, ..., u_{n-1})
+    f_mat, f_vec = np.zeros((5, 2 * n)), x
+    rows, rhs = [], []
+    for k, (ad, bd, cd) in enumerate(stages):
+        f_mat = ad @ f_mat
+        f_mat[:, 2 * k:2 * k + 2] += bd
+        f_vec = ad @ f_vec + cd
+        weight = gains.terminal_weight if k == n - 1 else 1.0
+        for i, q in enumerate((gains.q_long, gains.q_lat, gains.q_heading)):
+            rows.append(math.sqrt(weight * q) * f_mat[i])
+            rhs.append(-math.sqrt(weight * q) * f_vec[i])
+    v_target = v_d + tau_v * ref.accel
+    for k in range(n):
+        for j, (r, target) in enumerate(((gains.r_steering, phi_d[k]),
+                                         (gains.r_speed, v_target[k]))):  # fmt: skip
+            row = np.zeros(2 * n)
+            row[2 * k + j] = math.sqrt(r)
+            rows.append(row)
+            rhs.append(math.sqrt(r) * target)
+        for j, (r, last) in enumerate(((gains.r_steering_rate, previous.steering_angle),
+                                       (gains.r_accel, previous.speed))):  # fmt: skip
+            row = np.zeros(2 * n)
+            row[2 * k + j] = math.sqrt(r)
+            if k > 0:
+                row[2 * (k - 1) + j] = -math.sqrt(r)
+            rows.append(row)
+            rhs.append(math.sqrt(r) * last if k == 0 else 0.0)
+    solution, *_ = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)
+    return solution[:2]
+
+
+@pytest.mark.parametrize(("ref", "pose"), [
+    # a bend tightening and speeding up beyond the 0.5 s preview extrapolation
+    (ReferenceSample(1.0, 2.0, 0.3, 6.0, 0.2, 0.5, 0.05),
+     VehiclePose(1.05, 2.02, 0.31, 5.9, 0.2, 0.06)),
+    # slow (v_d < model_speed_min = 2 m/s: the couplings use 2 m/s), braking, turning right
+    (ReferenceSample(0.0, 0.0, -0.2, 1.5, -0.1, -0.3, 0.02),
+     VehiclePose(-0.03, 0.02, -0.21, 1.5, -0.1, -0.1)),
+])  # fmt: skip
+def test_mpc_first_command_is_the_qp_optimum(ref: ReferenceSample, pose: VehiclePose) -> None:
+    options = MpcOptions(horizon=12, eps=1e-9, max_iter=200000, accel_max=10.0, decel_max=10.0)
+    law = MpcController(options=options)
+    command = law.step(pose, ref, 0.1)
+    expected = _mpc_reference_solution(pose, ref, Command(pose.steering_angle, pose.speed),
+                                       0.1, MpcGains(), options)  # fmt: skip
+    assert (command.steering_angle, command.speed) == pytest.approx(tuple(expected), abs=2e-6)
+    assert law.internals["status"] == 0.0
+    # the second step: warm-started, the previous command is phi_c,-1 / v_c,-1
+    later = ReferenceSample(ref.x + 0.1 * ref.speed * math.cos(ref.yaw),
+                            ref.y + 0.1 * ref.speed * math.sin(ref.yaw), ref.yaw,
+                            ref.speed, ref.yaw_rate, ref.accel, ref.yaw_accel)  # fmt: skip
+    second = law.step(pose, later, 0.1)
+    expected = _mpc_reference_solution(pose, later, command, 0.1, MpcGains(), options)
+    assert (second.steering_angle, second.speed) == pytest.approx(tuple(expected), abs=2e-6)
+
+
+def test_mpc_first_command_meets_the_rate_and_acceleration_limits_exactly() -> None:
+    """3 m left of a straight: the steering wants far right, limited to 1 rad/s * Ts per step
+    from the measured (then the previous) command; v_c - v limited to accel_max tau_v up and
+    decel_max tau_v down."""
+    precise = {"eps": 1e-6, "max_iter": 20000}
+    law = MpcController(options=MpcOptions(**precise))
+    ref = straight(8.0)
+    first = law.step(VehiclePose(0.0, 3.0, 0.0, 6.0, 0.0, 0.05), ref, 0.1)
+    assert first.steering_angle == pytest.approx(0.05 - 0.1, abs=1e-12)
+    assert first.speed == pytest.approx(6.0 + 3.0 * 0.1, abs=1e-6)
+    second = law.step(VehiclePose(0.0, 3.0, 0.0, 6.0, 0.0, 0.0), ref, 0.1)
+    # from the previous command (-0.05), not from the measured 0.0
+    assert 0.05 - 0.2 - 1e-9 <= second.steering_angle < -0.1
+    stopping = MpcController(options=MpcOptions(**precise)).step(
+        VehiclePose(0.0, 0.0, 0.0, 6.0), straight(0.0), 0.1)
+    assert stopping.speed == pytest.approx(6.0 - 4.0 * 0.1, abs=1e-6)
+    capped = MpcController(options=MpcOptions(speed_max=6.1, **precise))
+    assert capped.step(VehiclePose(0.0, 0.0, 0.0, 6.0), ref, 0.1).speed == pytest.approx(6.1)
+    floored = MpcController(options=MpcOptions(speed_min=5.9, **precise))
+    assert floored.step(VehiclePose(0.0, 0.0, 0.0, 6.0), straight(0.0), 0.1).speed == \
+        pytest.approx(5.9)  # fmt: skip
+
+
+def test_mpc_safe_command_when_the_solver_stops_early() -> None:
+    """max_iter = 1: OSQP returns unsolved; the safe command moves the steering towards
+    phi_d,0 = atan(l kappa) by at most steering_rate_max Ts and brakes by decel_max tau_v."""
+    law = MpcController(options=MpcOptions(max_iter=1, decel_max=2.0, steering_rate_max=0.5))
+    bend = ReferenceSample(0.0, 0.0, 0.0, 5.0, 5.0 / 8.0)  # R = 8 m: phi_d = 0.221 rad
+    command = law.step(VehiclePose(0.0, 0.0, 0.0, 5.0, 0.0, 0.0), bend, 0.1)
+    assert int(law.internals["status"]) == ControllerStatus.SOLVER_FALLBACK
+    assert command == Command(pytest.approx(0.05), pytest.approx(5.0 - 2.0 * 0.1))
+    command = law.step(VehiclePose(0.0, 0.0, 0.0, 5.0, 0.0, 0.0), bend, 0.1)
+    assert command.steering_angle == pytest.approx(0.1)  # from the previous command
+    near = law.step(VehiclePose(0.0, 0.0, 0.0, 5.0, 0.0, 0.0),
+                    ReferenceSample(0.0, 0.0, 0.0, 5.0, 5.0 / 8.0 * 0.4), 0.1)  # fmt: skip
+    assert near.steering_angle == pytest.approx(math.atan(L / 20.0))  # reached: no overshoot
+    assert law.solver_stats()["fallbacks"] == 3
+    tight = MpcController(options=MpcOptions(max_iter=1, steering_max=0.2, speed_min=4.9))
+    sharp = ReferenceSample(0.0, 0.0, 0.0, 5.0, 5.0 / 4.0)  # phi_d = 0.42 rad
+    command = tight.step(VehiclePose(0.0, 0.0, 0.0, 5.0, 0.0, 0.15), sharp, 0.1)
+    assert command == Command(0.2, pytest.approx(4.9))  # both clipped to their limits
+    assert int(tight.internals["status"]) == ControllerStatus.SOLVER_FALLBACK | SAT
+    right = MpcController(options=MpcOptions(max_iter=1, steering_max=0.2, speed_max=4.0))
+    command = right.step(VehiclePose(0.0, 0.0, 0.0, 5.0, 0.0, -0.15),
+                         ReferenceSample(0.0, 0.0, 0.0, 5.0, -5.0 / 4.0), 0.1)  # fmt: skip
+    assert command == Command(-0.2, 4.0)

@@ -38,24 +38,30 @@ from core.types import Command, ReferenceSample, VehiclePose
 # --- parameters.param / describe -------------------------------------------------------------
 
 
-@dataclasses.dataclass(frozen=True)
-class _Table:
-    gain: float = param(1.5, "m", "a gain", ("a", "b"))
-    plain: int = 3
-    bare: float = param(0.25)
-    listed: list = dataclasses.field(default_factory=list)
+def _table() -> type:
+    """A parameter dataclass built inside the test (param() runs under the test)."""
+
+    @dataclasses.dataclass(frozen=True)
+    class Table:
+        gain: float = param(1.5, "m", "a gain", ("a", "b"))
+        plain: int = 3
+        bare: float = param(0.25)
+        listed: list = dataclasses.field(default_factory=list)
+
+    return Table
 
 
 def test_param_stores_unit_help_and_choices_as_metadata() -> None:
-    fields = {item.name: item for item in dataclasses.fields(_Table)}
+    table = _table()
+    fields = {item.name: item for item in dataclasses.fields(table)}
     assert fields["gain"].default == 1.5
     assert dict(fields["gain"].metadata) == {"unit": "m", "help": "a gain", "choices": ("a", "b")}
     assert dict(fields["bare"].metadata) == {"unit": "", "help": "", "choices": ()}
-    assert _Table().bare == 0.25
+    assert table().bare == 0.25
 
 
 def test_describe_lists_every_field_with_defaults_and_metadata() -> None:
-    assert describe(_Table) == [
+    assert describe(_table()) == [
         {"name": "gain", "default": 1.5, "unit": "m", "help": "a gain", "choices": ("a", "b")},
         {"name": "plain", "default": 3, "unit": "", "help": "", "choices": ()},
         {"name": "bare", "default": 0.25, "unit": "", "help": "", "choices": ()},
@@ -159,11 +165,13 @@ class _Scripted:
 
     def __init__(self, command: object, internals: object = None) -> None:
         self.command, self._internals, self.resets = command, internals, 0
+        self.dts: list[float] = []
 
     def reset(self) -> None:
         self.resets += 1
 
     def step(self, measurement: VehiclePose, reference: ReferenceSample, dt: float) -> object:
+        self.dts.append(dt)
         return self.command
 
     @property
@@ -179,7 +187,7 @@ def test_checked_step_converts_the_command_to_floats_and_fills_missing_internals
     inner = _Scripted(Command(1, 2), {"xe": 1, "status": 2.0})
     checked = CheckedController(inner, "plug")
     command = checked.step(POSE, REF, 0.1)
-    assert command == Command(1.0, 2.0)
+    assert command == Command(1.0, 2.0) and inner.dts == [0.1]
     assert type(command.steering_angle) is float and type(command.speed) is float
     internals = checked.internals
     assert list(internals) == list(INTERNAL_KEYS)
