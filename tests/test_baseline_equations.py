@@ -30,7 +30,7 @@ from controllers.lqr import (
     feedforward_steering,
     path_error_model,
 )
-from controllers.mpc import MpcController, MpcGains, MpcOptions
+from controllers.mpc import MpcController, MpcGains, MpcOptions, preview
 from controllers.pure_pursuit import (
     PurePursuitController,
     PurePursuitGains,
@@ -477,6 +477,19 @@ def test_lag_wrapper_predicts_from_the_previous_command_and_reset_forgets_it() -
     absurd = VehiclePose(0.0, 0.0, 0.0, 1e308, 0.0, 1.5)
     LagCompensated(Recorder(), L, options, "recorder").step(absurd, ref, 0.1)
     assert seen[-1][0] is absurd
+    # 5e307 m/s turning into tan(1.3) = 3.6: the predicted yaw rate alone overflows
+    fast = VehiclePose(0.0, 0.0, 0.0, 5e307, 0.0, 0.0)
+    assert not math.isfinite(predict_pose(fast, Command(1.5, 5e307), 0.2025, L, 0.1).yaw_rate)
+
+    class Turning(Recorder):
+        def step(self, measurement, reference, dt):
+            seen.append((measurement, reference))
+            return Command(1.5, 5e307)
+
+    turning = LagCompensated(Turning(), L, options, "turning")
+    turning.step(fast, ref, 0.205)  # H = 0.1 + 0.5 * 0.205 = 0.2025 s
+    turning.step(fast, ref, 0.205)
+    assert seen[-1][0] is fast
     scheduled = make_controller("lyapunov-scheduled")  # was: ValueError "math domain error"
     assert math.isfinite(scheduled.step(absurd, ref, 0.1).speed)
 
@@ -610,3 +623,51 @@ def test_mpc_safe_command_when_the_solver_stops_early() -> None:
     command = right.step(VehiclePose(0.0, 0.0, 0.0, 5.0, 0.0, -0.15),
                          ReferenceSample(0.0, 0.0, 0.0, 5.0, -5.0 / 4.0), 0.1)  # fmt: skip
     assert command == Command(-0.2, 4.0)
+
+
+def test_mpc_preview_extrapolates_then_holds_and_drops_the_curvature_near_standstill() -> None:
+    t = np.array([0.0, 0.1, 0.2, 0.3, 0.3, 0.3])  # held after preview_extrapolation = 0.3 s
+    v, w, phi = preview(ReferenceSample(0.0, 0.0, 0.0, 2.0, 0.1, 1.0, 0.5), 6, 0.1, 0.3, L)
+    assert v == pytest.approx(2.0 + t) and w == pytest.approx(0.1 + 0.5 * t)
+    assert phi == pytest.approx(np.arctan(L * (0.1 + 0.5 * t) / (2.0 + t)))
+    v, w, phi = preview(ReferenceSample(0.0, 0.0, 0.0, 0.5, 0.05, -1.0), 3, 0.1, 0.5, L)
+    assert v == pytest.approx([0.5, 0.4, 0.3]) and w == pytest.approx([0.05] * 3)
+    assert phi == pytest.approx(np.arctan(L * 0.05 / np.array([0.5, 0.4, 0.3])))
+    # braking to a stop: v floored at 0; at and below 0.1 m/s no curvature and no yaw rate
+    v, w, phi = preview(ReferenceSample(0.0, 0.0, 0.0, 0.2, 0.05, -1.0), 4, 0.1, 0.5, L)
+    assert v == pytest.approx([0.2, 0.1, 0.0, 0.0])
+    assert w[0] == 0.05 and list(w[1:]) == [0.0] * 3 and list(phi[1:]) == [0.0] * 3
+
+
+def test_mpc_sets_osqp_up_once_per_sample_time(monkeypatch) -> None:
+    """Fixed sparsity: set up on the first step and after a new Ts, else updated (warm)."""
+    import osqp
+
+    setups: list[int] = []
+
+    class Counting(osqp.OSQP):
+        def setup(self, *args, **kwargs):
+            setups.append(1)
+            return super().setup(*args, **kwargs)
+
+    monkeypatch.setattr(osqp, "OSQP", Counting)
+    law = MpcController(options=MpcOptions(horizon=5))
+    pose = VehiclePose(0.0, 0.1, 0.0, 5.0)
+    for dt in (0.1, 0.1, 0.1):
+        law.step(pose, straight(), dt)
+    assert len(setups) == 1
+    law.step(pose, straight(), 0.05)
+    law.step(pose, straight(), 0.05)
+    assert len(setups) == 2
+    law.reset()
+    law.step(pose, straight(), 0.05)
+    assert len(setups) == 3
+
+
+def test_mpc_falls_back_when_the_bounds_overflow() -> None:
+    """A measured speed of 1e308 m/s makes the acceleration bounds v / tau_v infinite: no QP,
+    the safe command (the speed clipped to speed_max) and bit6."""
+    law = MpcController()
+    command = law.step(VehiclePose(0.0, 0.0, 0.0, 1e308), straight(), 0.1)
+    assert command == Command(0.0, 25.0)
+    assert int(law.internals["status"]) == ControllerStatus.SOLVER_FALLBACK
