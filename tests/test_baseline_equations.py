@@ -671,3 +671,16 @@ def test_mpc_falls_back_when_the_bounds_overflow() -> None:
     command = law.step(VehiclePose(0.0, 0.0, 0.0, 1e308), straight(), 0.1)
     assert command == Command(0.0, 25.0)
     assert int(law.internals["status"]) == ControllerStatus.SOLVER_FALLBACK
+
+
+def test_mpc_solve_times_are_the_steps_own_durations() -> None:
+    """Bracketed by clock readings around the step (no assumption on the machine's speed)."""
+    import time
+
+    law = MpcController(options=MpcOptions(horizon=5))
+    wall, cpu = time.perf_counter(), time.thread_time()
+    law.step(VehiclePose(0.0, 0.1, 0.0, 5.0), straight(), 0.1)
+    wall, cpu = time.perf_counter() - wall, time.thread_time() - cpu
+    assert 0.0 < law.solve_times[-1] <= wall
+    assert 0.0 <= law.solve_cpu_times[-1] <= cpu
+    assert len(law.solve_times) == len(law.solve_cpu_times) == 1
