@@ -552,16 +552,23 @@ def _mpc_reference_solution(pose: VehiclePose, ref: ReferenceSample, previous: C
     return solution[:2]
 
 
-@pytest.mark.parametrize(("ref", "pose"), [
+@pytest.mark.parametrize(("ref", "pose", "model_speed_min"), [
     # a bend tightening and speeding up beyond the 0.5 s preview extrapolation
     (ReferenceSample(1.0, 2.0, 0.3, 6.0, 0.2, 0.5, 0.05),
-     VehiclePose(1.05, 2.02, 0.31, 5.9, 0.2, 0.06)),
+     VehiclePose(1.05, 2.02, 0.31, 5.9, 0.2, 0.06), 2.0),
     # slow (v_d < model_speed_min = 2 m/s: the couplings use 2 m/s), braking, turning right
     (ReferenceSample(0.0, 0.0, -0.2, 1.5, -0.1, -0.3, 0.02),
-     VehiclePose(-0.03, 0.02, -0.21, 1.5, -0.1, -0.1)),
+     VehiclePose(-0.03, 0.02, -0.21, 1.5, -0.1, -0.1), 2.0),
+    # the same with the exact model (model_speed_min = 0: the couplings use v_d)
+    (ReferenceSample(0.0, 0.0, -0.2, 1.5, -0.1, -0.3, 0.02),
+     VehiclePose(-0.03, 0.02, -0.21, 1.5, -0.1, -0.1), 0.0),
+    # crawling at 0.5 m/s under a floor of 0.8 m/s
+    (ReferenceSample(0.0, 0.0, 0.0, 0.5, 0.05), VehiclePose(0.01, 0.02, 0.01, 0.5, 0.0, 0.1), 0.8),
 ])  # fmt: skip
-def test_mpc_first_command_is_the_qp_optimum(ref: ReferenceSample, pose: VehiclePose) -> None:
-    options = MpcOptions(horizon=12, eps=1e-9, max_iter=200000, accel_max=10.0, decel_max=10.0)
+def test_mpc_first_command_is_the_qp_optimum(ref: ReferenceSample, pose: VehiclePose,
+                                             model_speed_min: float) -> None:  # fmt: skip
+    options = MpcOptions(horizon=12, eps=1e-9, max_iter=200000, accel_max=10.0, decel_max=10.0,
+                         model_speed_min=model_speed_min)  # fmt: skip
     law = MpcController(options=options)
     command = law.step(pose, ref, 0.1)
     expected = _mpc_reference_solution(pose, ref, Command(pose.steering_angle, pose.speed),
