@@ -71,7 +71,8 @@ _ACCEPTED = frozenset(
 class _State:
     last_valid: int
     chain_tail: int = -1
-    """Counter of the newest frame of the candidate chain (-1: no chain)."""
+    """Counter of the newest frame of the candidate chain; read only while chain_length > 0
+    (every chain starts by setting it), so it is never reset."""
     chain_length: int = 0
 
 
@@ -103,8 +104,7 @@ class CounterTracker:
         if state is not None and (counter - state.last_valid) % COUNTER_MODULUS == 1 and (
                 0 <= counter < COUNTER_MODULUS):  # fmt: skip
             state.last_valid = counter  # the common case: the next frame in sequence
-            if state.chain_length:
-                state.chain_length, state.chain_tail = 0, -1
+            state.chain_length = 0
             return CounterStatus.OK
         if not 0 <= counter < COUNTER_MODULUS:
             raise ValueError(f"alive counter {counter} is outside 0..{COUNTER_MODULUS - 1}")
@@ -117,7 +117,6 @@ class CounterTracker:
         if delta <= self.max_delta:
             state.last_valid = counter
             state.chain_length = 0
-            state.chain_tail = -1
             if delta == 1:
                 return CounterStatus.OK
             self.frames_lost += delta - 1
@@ -130,7 +129,6 @@ class CounterTracker:
         if state.chain_length > self.sync_frames:
             state.last_valid = counter
             state.chain_length = 0
-            state.chain_tail = -1
             return CounterStatus.RESYNC
         return CounterStatus.WRONG_SEQUENCE
 
