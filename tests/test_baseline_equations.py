@@ -578,7 +578,8 @@ def test_mpc_first_command_is_the_qp_optimum(ref: ReferenceSample, pose: Vehicle
     # the second step: warm-started, the previous command is phi_c,-1 / v_c,-1
     later = ReferenceSample(ref.x + 0.1 * ref.speed * math.cos(ref.yaw),
                             ref.y + 0.1 * ref.speed * math.sin(ref.yaw), ref.yaw,
-                            ref.speed, ref.yaw_rate, ref.accel, ref.yaw_accel)  # fmt: skip
+                            ref.speed + 0.1 * ref.accel, ref.yaw_rate + 0.1 * ref.yaw_accel,
+                            ref.accel, ref.yaw_accel)  # fmt: skip
     second = law.step(pose, later, 0.1)
     expected = _mpc_reference_solution(pose, later, command, 0.1, MpcGains(), options)
     assert (second.steering_angle, second.speed) == pytest.approx(tuple(expected), abs=2e-6)
@@ -652,17 +653,23 @@ def test_mpc_sets_osqp_up_once_per_sample_time(monkeypatch) -> None:
 
     setups: list[int] = []
 
+    settings: list[dict] = []
+
     class Counting(osqp.OSQP):
         def setup(self, *args, **kwargs):
             setups.append(1)
+            settings.append(kwargs)
             return super().setup(*args, **kwargs)
 
     monkeypatch.setattr(osqp, "OSQP", Counting)
-    law = MpcController(options=MpcOptions(horizon=5))
+    law = MpcController(options=MpcOptions(horizon=5, max_iter=321, eps=2e-4))
     pose = VehiclePose(0.0, 0.1, 0.0, 5.0)
     for dt in (0.1, 0.1, 0.1):
         law.step(pose, straight(), dt)
     assert len(setups) == 1
+    # silent (stdout carries the CLI's output), warm-started, unpolished, the options' limits
+    assert settings[0] == {"verbose": False, "warm_starting": True, "polishing": False,
+                           "max_iter": 321, "eps_abs": 2e-4, "eps_rel": 2e-4}  # fmt: skip
     law.step(pose, straight(), 0.05)
     law.step(pose, straight(), 0.05)
     assert len(setups) == 2
