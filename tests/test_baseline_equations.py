@@ -565,14 +565,16 @@ def _mpc_reference_solution(pose: VehiclePose, ref: ReferenceSample, previous: C
     # crawling at 0.5 m/s under a floor of 0.8 m/s
     (ReferenceSample(0.0, 0.0, 0.0, 0.5, 0.05), VehiclePose(0.01, 0.02, 0.01, 0.5, 0.0, 0.1), 0.8),
 ])  # fmt: skip
+@pytest.mark.parametrize("gains", [MpcGains(), MpcGains(2.0, 150.0, 10.0, 2.5, 0.8, 10.0, 0.3,
+                                                         3.0)])
 def test_mpc_first_command_is_the_qp_optimum(ref: ReferenceSample, pose: VehiclePose,
-                                             model_speed_min: float) -> None:  # fmt: skip
+                                             model_speed_min: float, gains: MpcGains) -> None:
     options = MpcOptions(horizon=12, eps=1e-9, max_iter=200000, accel_max=10.0, decel_max=10.0,
                          model_speed_min=model_speed_min)  # fmt: skip
-    law = MpcController(options=options)
+    law = MpcController(gains=gains, options=options)
     command = law.step(pose, ref, 0.1)
     expected = _mpc_reference_solution(pose, ref, Command(pose.steering_angle, pose.speed),
-                                       0.1, MpcGains(), options)  # fmt: skip
+                                       0.1, gains, options)  # fmt: skip
     assert (command.steering_angle, command.speed) == pytest.approx(tuple(expected), abs=2e-6)
     assert law.internals["status"] == 0.0
     # the second step: warm-started, the previous command is phi_c,-1 / v_c,-1
@@ -581,7 +583,7 @@ def test_mpc_first_command_is_the_qp_optimum(ref: ReferenceSample, pose: Vehicle
                             ref.speed + 0.1 * ref.accel, ref.yaw_rate + 0.1 * ref.yaw_accel,
                             ref.accel, ref.yaw_accel)  # fmt: skip
     second = law.step(pose, later, 0.1)
-    expected = _mpc_reference_solution(pose, later, command, 0.1, MpcGains(), options)
+    expected = _mpc_reference_solution(pose, later, command, 0.1, gains, options)
     assert (second.steering_angle, second.speed) == pytest.approx(tuple(expected), abs=2e-6)
 
 
