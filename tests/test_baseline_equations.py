@@ -623,7 +623,10 @@ def test_mpc_safe_command_when_the_solver_stops_early() -> None:
     near = law.step(VehiclePose(0.0, 0.0, 0.0, 5.0, 0.0, 0.0),
                     ReferenceSample(0.0, 0.0, 0.0, 5.0, 5.0 / 8.0 * 0.4), 0.1)  # fmt: skip
     assert near.steering_angle == pytest.approx(math.atan(L / 20.0))  # reached: no overshoot
-    assert law.solver_stats()["fallbacks"] == 3
+    ramping = law.step(VehiclePose(0.0, 0.0, 0.0, 5.0, 0.0, 0.0),
+                       ReferenceSample(0.0, 0.0, 0.0, 5.0, 0.25, 0.0, 2.0), 0.1)  # fmt: skip
+    assert ramping.steering_angle == pytest.approx(math.atan(L * 0.25 / 5.0))  # phi_d,0
+    assert law.solver_stats()["fallbacks"] == 4
     tight = MpcController(options=MpcOptions(max_iter=1, steering_max=0.2, speed_min=4.9))
     sharp = ReferenceSample(0.0, 0.0, 0.0, 5.0, 5.0 / 4.0)  # phi_d = 0.42 rad
     command = tight.step(VehiclePose(0.0, 0.0, 0.0, 5.0, 0.0, 0.15), sharp, 0.1)
@@ -700,3 +703,28 @@ def test_mpc_solve_times_are_the_steps_own_durations() -> None:
     assert 0.0 < law.solve_times[-1] <= wall
     assert 0.0 <= law.solve_cpu_times[-1] <= cpu
     assert len(law.solve_times) == len(law.solve_cpu_times) == 1
+
+
+@pytest.mark.parametrize(("pose", "solved", "expected"), [
+    (VehiclePose(0.0, 0.0, 0.0, 5.0, 0.0, 0.0), (0.3, 10.0), (0.1, 5.3)),  # rate, accel
+    (VehiclePose(0.0, 0.0, 0.0, 5.0, 0.0, 0.0), (-0.3, 1.0), (-0.1, 4.6)),  # rate, decel
+    (VehiclePose(0.0, 0.0, 0.0, 24.9, 0.0, 0.4), (0.6, 30.0), (math.radians(25.0), 25.0)),
+    (VehiclePose(0.0, 0.0, 0.0, 0.2, 0.0, -0.4), (-0.6, -1.0), (-math.radians(25.0), 0.0)),
+])  # fmt: skip
+def test_mpc_clips_the_solvers_first_command_to_the_constraints_exactly(
+        monkeypatch, pose: VehiclePose, solved: tuple[float, float],
+        expected: tuple[float, float]) -> None:  # fmt: skip
+    """OSQP meets the constraints to its tolerance only: a first command outside them (here
+    handed over directly) is clipped to the rate band, the acceleration band and the boxes."""
+    law = MpcController(options=MpcOptions(horizon=4))
+
+    def solve(q, values, lower, upper, ts):
+        x = np.zeros(law._n_var)
+        x[law._u(0)], x[law._u(0) + 1] = solved
+        return x
+
+    monkeypatch.setattr(law, "_solve", solve)
+    command = law.step(pose, straight(5.0), 0.1)
+    assert (command.steering_angle, command.speed) == pytest.approx(expected, abs=1e-12)
+    saturated = abs(expected[0]) == math.radians(25.0)
+    assert int(law.internals["status"]) == (SAT if saturated else 0)
