@@ -608,6 +608,8 @@ def test_mpc_first_command_meets_the_rate_and_acceleration_limits_exactly() -> N
     floored = MpcController(options=MpcOptions(speed_min=5.9, **precise))
     assert floored.step(VehiclePose(0.0, 0.0, 0.0, 6.0), straight(0.0), 0.1).speed == \
         pytest.approx(5.9)  # fmt: skip
+    for law in (capped, floored):  # solved: no fallback
+        assert int(law.internals["status"]) == 0
 
 
 def test_mpc_safe_command_when_the_solver_stops_early() -> None:
@@ -728,3 +730,35 @@ def test_mpc_clips_the_solvers_first_command_to_the_constraints_exactly(
     assert (command.steering_angle, command.speed) == pytest.approx(expected, abs=1e-12)
     saturated = abs(expected[0]) == math.radians(25.0)
     assert int(law.internals["status"]) == (SAT if saturated else 0)
+
+
+def test_mpc_whole_plan_meets_every_stage_constraint() -> None:
+    """Speeding up from 6 to 15 m/s, 3 m off the path, horizon 8: every planned stage keeps
+    |phi_c| <= steering_max, |phi_c,k - phi_c,k-1| <= rate Ts, speed_min <= v_c <= speed_max and
+    -decel_max <= (v_c,k - v_k) / tau_v <= accel_max with v_k the plan's own speed; the
+    acceleration limit binds at every stage."""
+    o = MpcOptions(horizon=8, eps=1e-7, max_iter=50000, speed_max=14.0)
+    law = MpcController(options=o)
+    plans: list[np.ndarray] = []
+    solve = law._solve
+
+    def recording(*args):
+        plan = solve(*args)
+        plans.append(plan)
+        return plan
+
+    law._solve = recording
+    pose = VehiclePose(0.0, 3.0, 0.0, 6.0, 0.0, 0.1)
+    law.step(pose, straight(15.0), 0.1)
+    plan, n, tol = plans[0], o.horizon, 1e-5
+    phi_c = np.array([plan[law._u(k)] for k in range(n)])
+    v_c = np.array([plan[law._u(k) + 1] for k in range(n)])
+    v = np.array([pose.speed] + [plan[law._x(k) + 4] for k in range(n - 1)])
+    accel = (v_c - v) / o.speed_lag
+    assert np.all(accel <= o.accel_max + tol) and np.all(accel >= -o.decel_max - tol)
+    assert np.all(accel >= o.accel_max - 1e-3)  # binding: full acceleration all along
+    steps = np.diff(np.concatenate([[pose.steering_angle], phi_c]))
+    assert np.all(np.abs(steps) <= o.steering_rate_max * 0.1 + tol)
+    assert np.all(np.abs(phi_c) <= o.steering_max + tol)
+    assert np.all(v_c <= o.speed_max + tol) and np.all(v_c >= o.speed_min - tol)
+    assert int(law.internals["status"]) == 0
