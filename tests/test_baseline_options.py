@@ -12,8 +12,10 @@ import pytest
 
 from controllers.lag_compensation import LagCompensationOptions
 from controllers.lqr import LqrGains, LqrOptions
+from controllers.lyapunov import LyapunovOptions
 from controllers.mpc import MpcGains, MpcOptions
 from controllers.pure_pursuit import PurePursuitGains, PurePursuitOptions
+from controllers.sliding_mode import SlidingModeOptions
 from controllers.stanley import StanleyGains, StanleyOptions
 
 POSITIVE, NON_NEGATIVE, FINITE = "positive", "non_negative", "finite"
@@ -45,6 +47,18 @@ SPEC: list[tuple[type, str, dict[str, str]]] = [
                             "model_speed_min": NON_NEGATIVE,
                             "speed_min": FINITE, "speed_max": FINITE}),
     (LagCompensationOptions, "option", {"lag_tau": POSITIVE, "lag_delay": NON_NEGATIVE}),
+    # the paper's laws: their schedule / integral options and limits (docs/controllers.md)
+    (LyapunovOptions, "option", {"integral_pole": NON_NEGATIVE, "integral_limit": POSITIVE,
+                                 "natural_frequency": POSITIVE, "damping": POSITIVE,
+                                 "schedule_speed_min": POSITIVE, "accel_feedforward": NON_NEGATIVE,
+                                 "steering_max": POSITIVE, "guard_speed": POSITIVE,
+                                 "speed_min": FINITE, "speed_max": FINITE}),
+    (SlidingModeOptions, "option", {"integral_gain": NON_NEGATIVE, "integral_limit": POSITIVE,
+                                    "surface_rate": POSITIVE, "heading_ratio": POSITIVE,
+                                    "schedule_speed_min": POSITIVE, "boundary_layer": POSITIVE,
+                                    "steering_max": POSITIVE, "guard_speed": POSITIVE,
+                                    "denominator_min": POSITIVE,
+                                    "speed_min": FINITE, "speed_max": FINITE}),
 ]  # fmt: skip
 
 CASES = [(cls, prefix, name, kind) for cls, prefix, fields in SPEC for name, kind in fields.items()]
@@ -119,6 +133,8 @@ def test_mpc_integer_options(name: str) -> None:
 @pytest.mark.parametrize(("cls", "name", "choices"), [
     (StanleyOptions, "reference_point", "front_image, shared_path"),
     (LagCompensationOptions, "lag_compensation", "none, predict"),
+    (LyapunovOptions, "schedule", "none, speed"),
+    (SlidingModeOptions, "schedule", "none, speed"),
 ])  # fmt: skip
 def test_choice_options_name_the_choices(cls, name: str, choices: str) -> None:
     with pytest.raises(ValueError, match=rf"^option {name} must be one of {choices}; "

@@ -254,3 +254,55 @@ def test_the_law_returns_its_error_rates() -> None:
                            SlidingModeOptions())  # fmt: skip
     assert isinstance(out.rates, ErrorRates)
     assert out.rates.ye_dot == pytest.approx(0.0, abs=1e-12)  # eq. 4: -wd xe + vr sin(te)
+
+
+# --- the lateral integrals and the speed feed-forward of the scheduled variants ----------------
+
+
+def test_paper_lyapunov_law_has_no_memory() -> None:
+    """schedule=none (the paper's eq. 8): the same inputs give the same command every step."""
+    law = LyapunovController()
+    first = law.step(pose(y=0.3), reference(), 0.1)
+    assert law.step(pose(y=0.3), reference(), 0.1) == first
+
+
+def test_lyapunov_integral_term_is_ki_vd_times_the_ye_integral() -> None:
+    """integral_pole p = 1 at v_d = 5 m/s: ki = wn^2 p / v^2 = 6.25 / 25 = 0.25; one step of
+    ye = 0.2 m integrates 0.02 m s, so omega drops by ki v_d 0.02 = 0.025 rad/s."""
+    law = LyapunovController(options=LyapunovOptions(schedule="speed", integral_pole=1.0))
+    law.step(pose(y=0.2, speed=5.0), reference(speed=5.0), 0.1)
+    first = law.internals["omega_cmd"]
+    law.step(pose(y=0.2, speed=5.0), reference(speed=5.0), 0.1)
+    assert law.internals["omega_cmd"] == pytest.approx(first - 0.25 * 5.0 * 0.02, abs=1e-12)
+
+
+def test_lyapunov_speed_feedforward_adds_tau_vd_dot() -> None:
+    ref = ReferenceSample(0.0, 0.0, 0.0, 4.0, 0.0, accel=1.5)
+    plain = LyapunovController().step(pose(x=-0.2, speed=4.0), ref, 0.1).speed
+    law = LyapunovController(options=LyapunovOptions(accel_feedforward=0.1))
+    assert law.step(pose(x=-0.2, speed=4.0), ref, 0.1).speed == pytest.approx(plain + 0.15)
+    assert plain == pytest.approx(4.0 + LyapunovGains().k1 * 0.2)  # eq. 8: v_d - k1 xe
+
+
+def test_smc_integral_enters_s2_and_b2_with_its_gain() -> None:
+    """kI = 0.5: s2 += kI z; on a straight with theta_e = 0 the b2 term kI ye changes omega
+    by -kI ye / (v_r + k3) (sequential derivation), nothing else."""
+    gains, ye = SlidingModeGains(), 0.2
+    options = SlidingModeOptions(integral_gain=0.5)
+    error = reference_frame_errors(pose(y=ye, speed=3.0), reference(speed=3.0))
+    base = sliding_mode_law(error, 3.0, 0.0, reference(speed=3.0), gains,
+                            SlidingModeOptions())  # fmt: skip
+    zero = sliding_mode_law(error, 3.0, 0.0, reference(speed=3.0), gains, options, 0.0)
+    assert sliding_mode_law(error, 3.0, 0.0, reference(speed=3.0), gains, options) == zero
+    assert zero.s2 == base.s2 and zero.v_dot == base.v_dot
+    assert zero.omega == pytest.approx(base.omega - 0.5 * ye / (3.0 + gains.k3), abs=1e-12)
+    held = sliding_mode_law(error, 3.0, 0.0, reference(speed=3.0), gains, options, 0.3)
+    assert held.s2 == pytest.approx(base.s2 + 0.5 * 0.3, abs=1e-12)
+
+
+def test_smc_controller_integrates_ye_into_s2() -> None:
+    law = SlidingModeController(options=SlidingModeOptions(integral_gain=0.5))
+    law.step(pose(y=0.2), reference(), 0.1)
+    first = law.internals["s2"]
+    law.step(pose(y=0.2), reference(), 0.1)
+    assert law.internals["s2"] == pytest.approx(first + 0.5 * 0.2 * 0.1, abs=1e-12)

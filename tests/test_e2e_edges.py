@@ -212,14 +212,16 @@ def test_counter_16_after_15_is_out_of_range_not_the_next_frame() -> None:
 
 
 def test_an_accepted_frame_clears_the_candidate_chain() -> None:
-    """After a frame accepted with a gap or a resync, a wrong frame with counter 0 starts a new
-    chain of one (the cleared chain's tail must not make 0 look like its continuation)."""
-    gap = CounterTracker(max_delta=2, sync_frames=1)
-    assert run(gap, [5, 12, 7, 0]) == [S.INITIAL, S.WRONG_SEQUENCE, S.OK_SOME_LOST,
-                                       S.WRONG_SEQUENCE]  # fmt: skip
+    """After a frame accepted with a gap, a resync or in sequence, a wrong frame starts a new
+    chain of one -- also the frame that would have continued the cleared chain (13 after 12),
+    and counter 0."""
+    for follower in (0, 13):
+        gap = CounterTracker(max_delta=2, sync_frames=1)
+        assert run(gap, [5, 12, 7, follower]) == [S.INITIAL, S.WRONG_SEQUENCE, S.OK_SOME_LOST,
+                                                  S.WRONG_SEQUENCE]  # fmt: skip
+        in_sequence = CounterTracker(sync_frames=1)
+        assert run(in_sequence, [5, 12, 6, follower]) == [S.INITIAL, S.WRONG_SEQUENCE, S.OK,
+                                                          S.WRONG_SEQUENCE]  # fmt: skip
     resync = CounterTracker(sync_frames=1)
     assert run(resync, [5, 12, 13, 0]) == [S.INITIAL, S.WRONG_SEQUENCE, S.RESYNC,
                                            S.WRONG_SEQUENCE]  # fmt: skip
-    in_sequence = CounterTracker(sync_frames=1)
-    assert run(in_sequence, [5, 12, 6, 0]) == [S.INITIAL, S.WRONG_SEQUENCE, S.OK,
-                                               S.WRONG_SEQUENCE]  # fmt: skip

@@ -261,3 +261,28 @@ def test_step_inputs_need_a_finite_positive_dt(dt: float) -> None:
     with pytest.raises(ValueError, match=rf"^dt must be finite and > 0, got {dt}$"):
         check_step_inputs(POSE, REF, dt)
     check_step_inputs(POSE, REF, 5e-324)
+
+
+@dataclasses.dataclass(frozen=True)
+class _NoGains:
+    """A plug-in without gains."""
+
+
+@dataclasses.dataclass(frozen=True)
+class _StrictGains:
+    k: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.k, float):
+            raise TypeError(f"k must be a float, got {type(self.k).__name__}")
+
+
+@pytest.mark.usefixtures("scratch_registry")
+def test_plugin_parameter_errors_name_the_law() -> None:
+    register_law(LawInfo("bare", _OtherLaw, _NoGains, LyapunovOptions, plugin="tests:bare"))
+    with pytest.raises(ValueError, match=r"^unknown gain 'k' for law 'bare'; valid: none$"):
+        make_controller("bare", gains={"k": 1.0})
+    register_law(LawInfo("strict", _OtherLaw, _StrictGains, LyapunovOptions, plugin="t:s"))
+    with pytest.raises(ValueError, match=r"^law 'strict': bad gains: k must be a float, "
+                                         r"got str$"):  # fmt: skip
+        make_controller("strict", gains={"k": "2"})
