@@ -262,8 +262,9 @@ def test_the_law_returns_its_error_rates() -> None:
 def test_paper_lyapunov_law_has_no_memory() -> None:
     """schedule=none (the paper's eq. 8): the same inputs give the same command every step."""
     law = LyapunovController()
-    first = law.step(pose(y=0.3), reference(), 0.1)
-    assert law.step(pose(y=0.3), reference(), 0.1) == first
+    first = law.step(pose(y=0.02), reference(), 0.1)
+    assert not int(law.internals["status"])  # unsaturated: an integral would not be held
+    assert law.step(pose(y=0.02), reference(), 0.1) == first
 
 
 def test_lyapunov_integral_term_is_ki_vd_times_the_ye_integral() -> None:
@@ -285,18 +286,19 @@ def test_lyapunov_speed_feedforward_adds_tau_vd_dot() -> None:
 
 
 def test_smc_integral_enters_s2_and_b2_with_its_gain() -> None:
-    """kI = 0.5: s2 += kI z; on a straight with theta_e = 0 the b2 term kI ye changes omega
-    by -kI ye / (v_r + k3) (sequential derivation), nothing else."""
+    """kI = 0.5: s2 += kI z; with theta_e = 0 the b2 term kI ye changes omega by
+    -kI ye / (v_r + k3) (sequential derivation), nothing else (b2's other terms stay: the
+    reference's yaw acceleration times xe)."""
     gains, ye = SlidingModeGains(), 0.2
     options = SlidingModeOptions(integral_gain=0.5)
-    error = reference_frame_errors(pose(y=ye, speed=3.0), reference(speed=3.0))
-    base = sliding_mode_law(error, 3.0, 0.0, reference(speed=3.0), gains,
-                            SlidingModeOptions())  # fmt: skip
-    zero = sliding_mode_law(error, 3.0, 0.0, reference(speed=3.0), gains, options, 0.0)
-    assert sliding_mode_law(error, 3.0, 0.0, reference(speed=3.0), gains, options) == zero
+    ref = ReferenceSample(0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.5)
+    error = reference_frame_errors(pose(x=-0.3, y=ye, speed=3.0), ref)
+    base = sliding_mode_law(error, 3.0, 0.0, ref, gains, SlidingModeOptions())
+    zero = sliding_mode_law(error, 3.0, 0.0, ref, gains, options, 0.0)
+    assert sliding_mode_law(error, 3.0, 0.0, ref, gains, options) == zero
     assert zero.s2 == base.s2 and zero.v_dot == base.v_dot
     assert zero.omega == pytest.approx(base.omega - 0.5 * ye / (3.0 + gains.k3), abs=1e-12)
-    held = sliding_mode_law(error, 3.0, 0.0, reference(speed=3.0), gains, options, 0.3)
+    held = sliding_mode_law(error, 3.0, 0.0, ref, gains, options, 0.3)
     assert held.s2 == pytest.approx(base.s2 + 0.5 * 0.3, abs=1e-12)
 
 
