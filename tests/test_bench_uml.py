@@ -40,7 +40,9 @@ from fmu.variables import BY_NAME
 
 REPO = Path(__file__).resolve().parents[1]
 GUEST_SCRIPT = REPO / "tests" / "uml_bench_checks.py"
-GUEST_TIMEOUT = 600.0  # s; the guest's checks take ~60 s on an idle 2-core box
+GUEST_TIMEOUT = 1200.0  # s; the guest's checks take ~60 s on an idle 2-core box, ~10 min loaded
+#: the test that boots the guest (module fixture) waits for it: pytest-timeout above its bound
+pytestmark = pytest.mark.timeout(GUEST_TIMEOUT + 300)
 FRAMES_PER_SAMPLE = 11  # 3 pose + 3 reference + command + session + 2 diagnostics + heartbeat
 PLANT_FRAMES_PER_SAMPLE = 7  # heartbeat + pose + reference: what the plant sends alone
 TS = 0.1  # s, the paper scenario's sample period

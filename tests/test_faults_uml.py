@@ -27,10 +27,11 @@ from dbc import load_database
 
 REPO = Path(__file__).resolve().parents[1]
 GUEST_SCRIPT = REPO / "tests" / "uml_fault_checks.py"
-GUEST_TIMEOUT = 900.0  # s
+GUEST_TIMEOUT = 1500.0  # s; ~4.5 min on an idle 2-core box
 MARGIN = 0.5  # s added to every wall-clock bound (a loaded VM's scheduler)
 
-pytestmark = pytest.mark.uml
+#: the test that boots the guest (module fixture) waits for it: pytest-timeout above its bound
+pytestmark = [pytest.mark.uml, pytest.mark.timeout(GUEST_TIMEOUT + 300)]
 
 
 @pytest.fixture(scope="module")
