@@ -121,16 +121,10 @@ class SharedFrameVirtualBus(VirtualBus):
             msg_copy.timestamp = timestamp
             msg_copy.channel = self.channel_id
             msg_copy.is_rx = bus_queue is not own
-            if bus_queue.__class__ is FrameQueue:  # ours: put, unless full (counted drop)
-                if 0 < bus_queue.maxsize <= bus_queue.qsize():
-                    bus_queue.dropped += 1  # like a CAN controller's overrun: sender unaware
-                else:
-                    bus_queue.put(msg_copy)
-                continue
-            if bus_queue.maxsize > 0:  # another bounded queue: a full receiver drops
+            if bus_queue.maxsize > 0:  # bounded (the bench's buses): a full receiver drops
                 try:
                     bus_queue.put_nowait(msg_copy)
-                except queue.Full:
+                except queue.Full:  # like a CAN controller's overrun: counted, sender unaware
                     bus_queue.dropped = getattr(bus_queue, "dropped", 0) + 1  # type: ignore[attr-defined]
                 continue
             try:

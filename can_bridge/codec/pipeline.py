@@ -279,8 +279,7 @@ class Codec:
         """
         spec = self._spec(message_name)
         for name, value in signals.items():
-            if value.__class__ is not float or value - value != 0.0:  # not a plain finite float
-                _finite(f"{message_name}.{name}", value)
+            _finite(f"{message_name}.{name}", value)
         _check_counter(counter)
         if saturate:
             signals = self.clamp(message_name, signals)
