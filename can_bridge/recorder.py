@@ -40,7 +40,7 @@ class BusRecorder:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             self.writer = can.Logger(str(path))
-        except ImportError as error:  # .mf4 without asammdf
+        except (ImportError, NotImplementedError) as error:  # .mf4 without asammdf
             raise CanloopError(f"cannot record to {path}: {error}") from None
         except (ValueError, OSError) as error:
             raise CanloopError(f"cannot record to {path}: {error}") from None

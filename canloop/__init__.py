@@ -9,4 +9,10 @@ import os as _os
 for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_name, "1")
 
+# python-can imports asammdf (pandas, pyarrow, sympy) at `import can`: ~2 s on every process
+# start. Deferred until an .mf4 file is opened (core/lazy_mf4.py).
+from core import lazy_mf4 as _lazy_mf4  # noqa: E402
+
+_lazy_mf4.install()
+
 __version__ = "0.1.0"

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import cantools
-from cantools.database.can import Database
+from core import lazy_mf4
 
-from core.errors import CanloopError
+lazy_mf4.install()  # before cantools, which imports python-can (its MF4 module on first use)
+
+import cantools  # noqa: E402
+from cantools.database.can import Database  # noqa: E402
+
+from core.errors import CanloopError  # noqa: E402
 
 DBC_PATH = Path(__file__).with_name("canloop.dbc")
 
