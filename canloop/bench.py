@@ -259,8 +259,12 @@ def _start_controller_process(argv: list[str], timeout: float,
     with interruptible():  # a long wait: a second Ctrl-C ends it at once
         reader.join(timeout)
     if not ready or not ready[0].startswith("ready"):
+        still_starting = not ready and proc.poll() is None
         proc.kill()
         _, err = proc.communicate(timeout=5)
+        if still_starting:
+            raise CanloopError(f"controller process did not start within {timeout:g} s "
+                               "(--startup-timeout)")  # fmt: skip
         last = (err or "").strip().splitlines()[-1:] or ["no output"]
         raise CanloopError(f"controller process did not start: {last[0]}")
     return proc

@@ -295,22 +295,25 @@ class MpcController:
                        measurement.speed])  # fmt: skip
         prev_phi, prev_v = self._previous or (measurement.steering_angle, measurement.speed)
 
-        lower = np.empty(self._n_con)
-        upper = np.empty(self._n_con)
-        eq = cd.copy()
-        eq[0] += ad[0] @ x0
-        lower[: n * NX] = upper[: n * NX] = eq.ravel()
-        base = n * NX
-        rate = o.steering_rate_max * dt
-        lower[base:base + n], upper[base:base + n] = -o.steering_max, o.steering_max
-        lower[base + n:base + 2 * n], upper[base + n:base + 2 * n] = -rate, rate
-        lower[base + n] += prev_phi
-        upper[base + n] += prev_phi
-        lower[base + 2 * n:base + 3 * n] = -o.decel_max
-        upper[base + 2 * n:base + 3 * n] = o.accel_max
-        lower[base + 2 * n] += x0[4] / o.speed_lag
-        upper[base + 2 * n] += x0[4] / o.speed_lag
-        lower[base + 3 * n:], upper[base + 3 * n:] = o.speed_min, o.speed_max
+        # absurd measurements (e.g. 1e308 m/s) overflow the bounds: the solve then refuses
+        # them and the safe command follows, so numpy's warnings would only be noise
+        with np.errstate(over="ignore", invalid="ignore"):
+            lower = np.empty(self._n_con)
+            upper = np.empty(self._n_con)
+            eq = cd.copy()
+            eq[0] += ad[0] @ x0
+            lower[: n * NX] = upper[: n * NX] = eq.ravel()
+            base = n * NX
+            rate = o.steering_rate_max * dt
+            lower[base:base + n], upper[base:base + n] = -o.steering_max, o.steering_max
+            lower[base + n:base + 2 * n], upper[base + n:base + 2 * n] = -rate, rate
+            lower[base + n] += prev_phi
+            upper[base + n] += prev_phi
+            lower[base + 2 * n:base + 3 * n] = -o.decel_max
+            upper[base + 2 * n:base + 3 * n] = o.accel_max
+            lower[base + 2 * n] += x0[4] / o.speed_lag
+            upper[base + 2 * n] += x0[4] / o.speed_lag
+            lower[base + 3 * n:], upper[base + 3 * n:] = o.speed_min, o.speed_max
 
         q = np.zeros(self._n_var)
         v_target = v_d + o.speed_lag * reference.accel

@@ -685,9 +685,10 @@ def test_mpc_sets_osqp_up_once_per_sample_time(monkeypatch) -> None:
     assert len(setups) == 3
 
 
+@pytest.mark.filterwarnings("error")
 def test_mpc_falls_back_when_the_bounds_overflow() -> None:
     """A measured speed of 1e308 m/s makes the acceleration bounds v / tau_v infinite: no QP,
-    the safe command (the speed clipped to speed_max) and bit6."""
+    the safe command (the speed clipped to speed_max) and bit6 -- quietly (no numpy warning)."""
     law = MpcController()
     command = law.step(VehiclePose(0.0, 0.0, 0.0, 1e308), straight(), 0.1)
     assert command == Command(0.0, 25.0)

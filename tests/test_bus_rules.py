@@ -590,3 +590,23 @@ def test_foreign_bus_gets_exactly_the_frames_that_are_no_dbc_message() -> None:
     finally:
         sender.shutdown()
         foreign.shutdown()
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf"])
+def test_cli_rejects_a_bad_startup_timeout_in_one_line(tmp_path: Path, value: str) -> None:
+    proc = _canloop("run", "--scenario", "paper", "--startup-timeout", value, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == (
+        "canloop: error: --startup-timeout must be a positive number of seconds")
+
+
+def test_a_controller_slower_than_the_startup_timeout_is_named(tmp_path: Path) -> None:
+    from canloop.bench import _start_controller_process
+
+    slow = [sys.executable, "-c", "import time; time.sleep(60)"]
+    with pytest.raises(CanloopError, match=r"^controller process did not start within 0\.5 s "
+                                           r"\(--startup-timeout\)$"):  # fmt: skip
+        _start_controller_process(slow, 0.5)
+    crashing = [sys.executable, "-c", "import sys; sys.exit('no such law')"]
+    with pytest.raises(CanloopError, match=r"^controller process did not start: no such law$"):
+        _start_controller_process(crashing, 60.0)

@@ -41,6 +41,8 @@ def guest(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
 
 def assert_status_consistent(check: dict, folder: Path) -> dict:
     """Exit code, run.json and bench.json agree; a faulted run says why."""
+    assert (folder / "bench.json").is_file(), (
+        f"no bench.json, exit code {check['returncode']}: {check['stderr'][-2000:]}")
     summary, run = bench_json(folder), run_json(folder)
     assert run["status"] == summary["status"] and run["end_reasons"] == summary["end_reasons"]
     assert run["completed"] is (summary["status"] == "completed")

@@ -15,17 +15,20 @@ import sys
 from pathlib import Path
 
 import pytest
-from uml_support import require_uml
+from uml_support import precompile, require_uml
 
 from can_bridge import uml
 from canloop.sim import wheelbase_of
 
 REPO = Path(__file__).resolve().parents[1]
 GOLDEN = REPO / "tests" / "data" / "golden"
-GUEST_TIMEOUT = 400.0  # s; three replays of 4 s logs at speed 2 plus boots, 10x slack
-REPLAY_SPEED = 2.0  # play twice as fast as recorded: 0.05 s between samples, far from the
-# controller's watchdog (3 Ts = 0.3 s)
-READY_WAIT = 600  # polls of 0.1 s for the controller's "ready" line
+GUEST_TIMEOUT = 1200.0  # s; 6 processes: ~3 min on an idle 2-core box, 400 s was cut in CI
+REPLAY_SPEED = 2.0  # play twice as fast as recorded: 0.05 s between samples
+STALE_AFTER = 5.0  # s: the controller's input watchdog; its default (3 Ts = 0.3 s) fired once
+# in a loaded guest that stalled the replayer, and its safe-stop answers spoil the comparison
+#: the test that boots the guest (module fixture) waits for it: pytest-timeout above its bound
+pytestmark = pytest.mark.timeout(GUEST_TIMEOUT + 300)
+READY_WAIT = 3000  # polls of 0.1 s for the controller's "ready" line (a slow guest)
 
 CASES = {
     # name: (golden folder, extra controller arguments, expected replay exit code)
@@ -40,7 +43,7 @@ def controller_argv(golden: Path, extra: list[str]) -> list[str]:
     run = json.loads((golden / "run.json").read_text())
     argv = [sys.executable, "-m", "canloop", "controller", "--law", run["law"],
             "--interface", "socketcan", "--channel", "vcan0", "--auth", "off",
-            "--ts", repr(run["ts"]),
+            "--ts", repr(run["ts"]), "--stale-after", repr(STALE_AFTER),
             "--wheelbase", repr(wheelbase_of(run["plant_parameters"]))]  # fmt: skip
     argv += [a for name, value in run["gains"].items() for a in ("--gain", f"{name}={value!r}")]
     argv += [a for name, value in run["controller_options"].items()
@@ -73,6 +76,7 @@ def guest_script(work: Path) -> str:
 @pytest.fixture(scope="module")
 def guest_results(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, object]]:
     require_uml()
+    precompile()
     work = tmp_path_factory.mktemp("replay-uml")
     script = work / "replay.sh"
     script.write_text(guest_script(work))

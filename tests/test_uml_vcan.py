@@ -9,7 +9,6 @@ and writes a JSON file the tests assert on, so the module boots three guests in 
 from __future__ import annotations
 
 import ctypes
-import json
 import os
 import subprocess
 import sys
@@ -17,13 +16,15 @@ import time
 from pathlib import Path
 
 import pytest
-from uml_support import require_uml
+from uml_support import boot_guest, require_uml
 
 from can_bridge import uml
 
 REPO = Path(__file__).resolve().parents[1]
 GUEST_CHECKS = REPO / "tests" / "uml_guest_checks.py"
-GUEST_TIMEOUT = 300.0  # s; a boot is ~2-5 s, a loaded 2-core CI box can be 10x slower
+GUEST_TIMEOUT = 900.0  # s; a boot is ~2-5 s, Python in a guest on a loaded CI box 20 s and more
+#: the tests that boot a guest wait for it: pytest-timeout above its bound
+pytestmark = pytest.mark.timeout(GUEST_TIMEOUT + 300)
 SHORT_TIMEOUT = 3.0  # s; the timeout test's guest sleeps far longer than this
 EXPECTED_FRAMES = 9  # uml_guest_checks.frames(): DLC 0..8
 
@@ -169,16 +170,7 @@ def test_seccomp_filter_fails_only_xstate_regset() -> None:
 @pytest.fixture(scope="module")
 def guest_checks(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
     """Boot one guest that runs tests/uml_guest_checks.py; return its JSON results."""
-    require_uml(can_utils=True)
-    work = tmp_path_factory.mktemp("uml-guest")
-    result_file = work / "result.json"
-    result = uml.run_in_uml(
-        [sys.executable, str(GUEST_CHECKS), str(result_file), str(work)],
-        cwd=REPO,
-        timeout=GUEST_TIMEOUT,
-    )
-    assert result.returncode == 0, result.stderr
-    return json.loads(result_file.read_text())
+    return boot_guest(tmp_path_factory, GUEST_CHECKS, "uml-guest", GUEST_TIMEOUT)
 
 
 def _no_error(section: dict) -> dict:

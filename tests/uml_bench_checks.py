@@ -58,14 +58,17 @@ SAFE_STOP_FRAMES = 3  # controller safe-stop commands to observe before ending i
 COMMAND_ID = 0x100  # ControlCommand (dbc/canloop.dbc)
 SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33)
 RECEIVE_BUFFER = 16 * 1024 * 1024  # bytes: every frame of a replayed log
-PROCESS_TIMEOUT = 240.0  # s per bench process; generous for a loaded host
+PROCESS_TIMEOUT = 900.0  # s per bench process; generous for a loaded host
 BIND_TIMEOUT = 10.0  # s for candump to bind its socket
 QUIET_TIMEOUT = 5.0  # s without a frame that ends a receive loop
-STARTUP_TIMEOUT = 120.0  # s for the first frame of a process that is still importing
+STARTUP_TIMEOUT = 600.0  # s for a process that is still importing (a slow guest)
 
 
-def canloop(*args: str) -> list[str]:
-    return [sys.executable, "-m", "canloop", *args]
+def canloop(command: str, *args: str) -> list[str]:
+    """``python -m canloop COMMAND ARGS``; a ``run`` waits up to STARTUP_TIMEOUT for the
+    controller process it spawns (Python starts slowly in the guest: 20 s and more)."""
+    wait = ["--startup-timeout", repr(STARTUP_TIMEOUT)] if command == "run" else []
+    return [sys.executable, "-m", "canloop", command, *wait, *args]
 
 
 def bench_args(law: str, steps: int, out: Path) -> list[str]:

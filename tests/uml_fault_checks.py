@@ -42,8 +42,8 @@ import can
 
 CHANNEL = "vcan0"
 SCENARIO = "paper"
-PROCESS_TIMEOUT = 300.0  # s per bench process; generous for a loaded host
-STARTUP_TIMEOUT = 120.0  # s for the first frame of a process that is still importing
+PROCESS_TIMEOUT = 900.0  # s per bench process; generous for a loaded host
+STARTUP_TIMEOUT = 600.0  # s for a process that is still importing (a slow guest)
 FORGED_RATE, FORGED_STEPS, FORGED_SPEED = 10.0, 60, 25.0  # Hz, samples, m/s
 FORGE_FROM = 10  # sample from which the attacker answers
 STALE_RATE, STALE_STEPS, STALE_AFTER, STALE_PAUSE = 50.0, 150, 40, 1.0  # Hz, -, sample, s
@@ -67,8 +67,11 @@ FINISH_AT = 44  # heartbeat after which a forged FINISHED goes out
 FORGED_STEERING, FORGED_SECOC_SPEED = 0.3, 2.0  # rad, m/s: inside the plausibility limits
 
 
-def canloop(*args: str) -> list[str]:
-    return [sys.executable, "-m", "canloop", *args]
+def canloop(command: str, *args: str) -> list[str]:
+    """``python -m canloop COMMAND ARGS``; a ``run`` waits up to STARTUP_TIMEOUT for the
+    controller process it spawns (Python starts slowly in the guest: 20 s and more)."""
+    wait = ["--startup-timeout", repr(STARTUP_TIMEOUT)] if command == "run" else []
+    return [sys.executable, "-m", "canloop", command, *wait, *args]
 
 
 def bench_args(steps: int, out: Path, *extra: str) -> list[str]:

@@ -5,6 +5,7 @@ that runs a check script once and hands its JSON results to the host-side assert
 
 from __future__ import annotations
 
+import compileall
 import json
 import os
 import sys
@@ -15,6 +16,7 @@ import pytest
 from can_bridge import uml
 
 REPO = Path(__file__).resolve().parents[1]
+PACKAGES = ("canloop", "can_bridge", "controllers", "core", "dbc", "fmu", "scenarios", "tests")
 
 
 def require_uml(can_utils: bool = False) -> None:
@@ -26,11 +28,20 @@ def require_uml(can_utils: bool = False) -> None:
     pytest.skip(reason)
 
 
+def precompile() -> None:
+    """Write the project's bytecode before a guest starts Python on it: with
+    PYTHONDONTWRITEBYTECODE set (or a read-only checkout) every guest process would otherwise
+    compile every module again, seconds each under UML."""
+    for package in PACKAGES:
+        compileall.compile_dir(REPO / package, quiet=1, workers=1)
+
+
 def boot_guest(tmp_path_factory: pytest.TempPathFactory, script: Path, name: str,
                timeout: float) -> dict[str, dict]:  # fmt: skip
     """Boot one guest that runs ``script RESULT.json WORK_DIR`` (can-utils needed); its JSON
     results. The run folders it leaves in WORK_DIR are on the shared (hostfs) filesystem."""
     require_uml(can_utils=True)
+    precompile()
     work = tmp_path_factory.mktemp(name)
     result_file = work / "result.json"
     result = uml.run_in_uml([sys.executable, str(script), str(result_file), str(work)],

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from canloop.commands.run import add_bench_arguments, run_bench_command
+from canloop.commands.run import STARTUP_TIMEOUT, add_bench_arguments, run_bench_command
 from canloop.commands.sim import add_run_arguments
 
 
@@ -18,4 +18,5 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                                    description=__doc__)
     add_run_arguments(parser)
     add_bench_arguments(parser)
-    parser.set_defaults(func=run_bench_command, spawn_controller=False)
+    parser.set_defaults(func=run_bench_command, spawn_controller=False,
+                        startup_timeout=STARTUP_TIMEOUT)  # fmt: skip

@@ -25,6 +25,9 @@ from canloop.options import add_auth_arguments
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
 
+STARTUP_TIMEOUT = 60.0
+"""s: `canloop run`'s default wait for its controller process (`canloop plant` spawns none)."""
+
 
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--law", type=law_argument, default="lyapunov", help=LAW_HELP)
@@ -59,6 +62,10 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                                    description=__doc__)
     add_run_arguments(parser)
     add_bench_arguments(parser)
+    parser.add_argument("--startup-timeout", type=float, default=STARTUP_TIMEOUT,
+                        help="seconds to wait for the spawned controller process to start "
+                             f"(default {STARTUP_TIMEOUT:g}; a slow target or an emulator may "
+                             "need more)")
     parser.set_defaults(func=_main, spawn_controller=True)
 
 
@@ -84,6 +91,8 @@ def run_bench_command(args: argparse.Namespace) -> int:
         raise CanloopError("--bitrate must be positive")
     if args.timeout <= 0:
         raise CanloopError("--timeout must be positive")
+    if not (math.isfinite(args.startup_timeout) and args.startup_timeout > 0):
+        raise CanloopError("--startup-timeout must be a positive number of seconds")
     if args.log is not None and args.log.suffix.lower() not in BUS_LOG_SUFFIXES:
         raise CanloopError(f"--log {args.log}: not a format `canloop replay` reads back; use "
                            + ", ".join(BUS_LOG_SUFFIXES))
@@ -111,7 +120,7 @@ def run_bench_command(args: argparse.Namespace) -> int:
             period=period, separate_process=None if args.spawn_controller else True,
             spawn_controller=args.spawn_controller, on_sample=on_sample,
             bitrate=args.bitrate, fd=args.fd, auth=args.auth, key_file=args.key_file,
-            faults=faults,
+            faults=faults, startup_timeout=args.startup_timeout,
         )  # fmt: skip
         try:
             result = run_bench(scenario, args.law, bench, gains=gains, options=options,
