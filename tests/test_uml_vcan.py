@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
-from uml_support import boot_guest, require_uml
+from uml_support import boot_guest, require_uml, section
 
 from can_bridge import uml
 
@@ -173,14 +173,9 @@ def guest_checks(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
     return boot_guest(tmp_path_factory, GUEST_CHECKS, "uml-guest", GUEST_TIMEOUT)
 
 
-def _no_error(section: dict) -> dict:
-    assert "error" not in section, section["error"]
-    return section
-
-
 @pytest.mark.uml
 def test_guest_has_python_devices_and_vcan0(guest_checks: dict[str, dict]) -> None:
-    env = _no_error(guest_checks["environment"])
+    env = section(guest_checks, "environment")
     assert tuple(env["python"]) >= (3, 11)
     assert env["kernel_release"] == uml.kernel_version(uml.find_kernel())  # really the guest
     assert env["urandom_bytes"] == 32 and env["dev_shm_writable"]
@@ -189,7 +184,7 @@ def test_guest_has_python_devices_and_vcan0(guest_checks: dict[str, dict]) -> No
 
 @pytest.mark.uml
 def test_python_can_round_trip_standard_ids(guest_checks: dict[str, dict]) -> None:
-    check = _no_error(guest_checks["round_trip"])
+    check = section(guest_checks, "round_trip")
     assert len(check["sent"]) == EXPECTED_FRAMES
     # exact: a vcan loop-back is lossless and in order; ids stay 11-bit
     assert check["received"] == check["sent"]
@@ -198,7 +193,7 @@ def test_python_can_round_trip_standard_ids(guest_checks: dict[str, dict]) -> No
 
 @pytest.mark.uml
 def test_candump_log_is_readable_by_python_can(guest_checks: dict[str, dict]) -> None:
-    check = _no_error(guest_checks["candump"])
+    check = section(guest_checks, "candump")
     assert check["returncode"] == 0  # candump -n N exits by itself after N frames
     assert check["parsed"] == check["sent"]
     assert check["channels"] == ["vcan0"]
@@ -206,7 +201,7 @@ def test_candump_log_is_readable_by_python_can(guest_checks: dict[str, dict]) ->
 
 @pytest.mark.uml
 def test_canplayer_replays_python_can_log(guest_checks: dict[str, dict]) -> None:
-    check = _no_error(guest_checks["canplayer"])
+    check = section(guest_checks, "canplayer")
     assert check["returncode"] == 0, check["stderr"]
     assert check["received"] == check["sent"]
 
@@ -214,7 +209,7 @@ def test_canplayer_replays_python_can_log(guest_checks: dict[str, dict]) -> None
 @pytest.mark.uml
 def test_round_trip_latency_is_measured(guest_checks: dict[str, dict],
                                         capsys: pytest.CaptureFixture[str]) -> None:
-    check = _no_error(guest_checks["latency"])
+    check = section(guest_checks, "latency")
     assert check["frames"] == 1000  # every ping got its pong back
     assert 0.0 < check["median_s"] <= check["p99_s"]  # ordering only: no speed assertion
     with capsys.disabled():

@@ -23,7 +23,6 @@ Checks (each records what it saw; the host-side tests assert on it):
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import socket
@@ -34,6 +33,14 @@ from collections.abc import Callable
 from pathlib import Path
 
 import can
+from uml_guest_support import (
+    PROCESS_TIMEOUT,
+    STARTUP_TIMEOUT,
+    Check,
+    canloop,
+    completed,
+    run_checks,
+)
 
 CHANNEL = "vcan0"
 #: candump's socket receive buffer [bytes] (-r, as root past rmem_max): a loaded guest that
@@ -58,28 +65,14 @@ SAFE_STOP_FRAMES = 3  # controller safe-stop commands to observe before ending i
 COMMAND_ID = 0x100  # ControlCommand (dbc/canloop.dbc)
 SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33)
 RECEIVE_BUFFER = 16 * 1024 * 1024  # bytes: every frame of a replayed log
-PROCESS_TIMEOUT = 900.0  # s per bench process; generous for a loaded host
 BIND_TIMEOUT = 10.0  # s for candump to bind its socket
 QUIET_TIMEOUT = 5.0  # s without a frame that ends a receive loop
-STARTUP_TIMEOUT = 600.0  # s for a process that is still importing (a slow guest)
-
-
-def canloop(command: str, *args: str) -> list[str]:
-    """``python -m canloop COMMAND ARGS``; a ``run`` waits up to STARTUP_TIMEOUT for the
-    controller process it spawns (Python starts slowly in the guest: 20 s and more)."""
-    wait = ["--startup-timeout", repr(STARTUP_TIMEOUT)] if command == "run" else []
-    return [sys.executable, "-m", "canloop", command, *wait, *args]
 
 
 def bench_args(law: str, steps: int, out: Path) -> list[str]:
     return ["--scenario", SCENARIO, "--law", law, "--steps", str(steps), "--no-plots",
             "--interface", "socketcan", "--channel", CHANNEL, "--auth", "off",
             "-o", str(out)]  # fmt: skip
-
-
-def completed(proc: subprocess.CompletedProcess[str] | subprocess.Popen[str],
-              stdout: str, stderr: str) -> dict[str, object]:  # fmt: skip
-    return {"returncode": proc.returncode, "stdout": stdout, "stderr": stderr}
 
 
 def raw_receivers() -> int:
@@ -264,9 +257,8 @@ def check_controller_watchdog() -> dict[str, object]:
 
 
 def main() -> int:
-    result_path, work = Path(sys.argv[1]), Path(sys.argv[2])
-    os.environ["PYTHONUNBUFFERED"] = "1"
-    checks: dict[str, Callable[[], dict[str, object]]] = {
+    work = Path(sys.argv[2])
+    checks: dict[str, Check] = {
         **{f"lockstep_{law}": (lambda law=law: check_lockstep(law, work)) for law in LAWS},
         "canplayer": lambda: check_canplayer(work),
         "lockstep_auth": lambda: check_lockstep_auth(work),
@@ -275,16 +267,7 @@ def main() -> int:
         "plant_watchdog": lambda: check_plant_watchdog(work),
         "controller_watchdog": check_controller_watchdog,
     }
-    results: dict[str, object] = {}
-    for name, check in checks.items():
-        started = time.monotonic()
-        try:
-            results[name] = check()
-        except Exception as error:  # recorded, then asserted on by the host-side test
-            results[name] = {"error": f"{type(error).__name__}: {error}"}
-        results[name]["guest_seconds"] = time.monotonic() - started  # type: ignore[index]
-    result_path.write_text(json.dumps(results, indent=1))
-    return 0
+    return run_checks(checks)
 
 
 if __name__ == "__main__":

@@ -28,7 +28,6 @@ Checks (each records what it saw; the host-side tests assert on it):
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -39,11 +38,17 @@ from collections.abc import Callable
 from pathlib import Path
 
 import can
+from uml_guest_support import (
+    PROCESS_TIMEOUT,
+    STARTUP_TIMEOUT,
+    Check,
+    canloop,
+    completed,
+    run_checks,
+)
 
 CHANNEL = "vcan0"
 SCENARIO = "paper"
-PROCESS_TIMEOUT = 900.0  # s per bench process; generous for a loaded host
-STARTUP_TIMEOUT = 600.0  # s for a process that is still importing (a slow guest)
 FORGED_RATE, FORGED_STEPS, FORGED_SPEED = 10.0, 60, 25.0  # Hz, samples, m/s
 FORGE_FROM = 10  # sample from which the attacker answers
 STALE_RATE, STALE_STEPS, STALE_AFTER, STALE_PAUSE = 50.0, 150, 40, 1.0  # Hz, -, sample, s
@@ -67,13 +72,6 @@ FINISH_AT = 44  # heartbeat after which a forged FINISHED goes out
 FORGED_STEERING, FORGED_SECOC_SPEED = 0.3, 2.0  # rad, m/s: inside the plausibility limits
 
 
-def canloop(command: str, *args: str) -> list[str]:
-    """``python -m canloop COMMAND ARGS``; a ``run`` waits up to STARTUP_TIMEOUT for the
-    controller process it spawns (Python starts slowly in the guest: 20 s and more)."""
-    wait = ["--startup-timeout", repr(STARTUP_TIMEOUT)] if command == "run" else []
-    return [sys.executable, "-m", "canloop", command, *wait, *args]
-
-
 def bench_args(steps: int, out: Path, *extra: str) -> list[str]:
     """Authentication off unless ``extra`` turns it on (a later ``--auth`` wins): most checks
     attack the E2E, plausibility, flood and lifecycle rules; ``secoc`` attacks SecOC."""
@@ -85,11 +83,6 @@ def bench_args(steps: int, out: Path, *extra: str) -> list[str]:
 def realtime(rate: float) -> list[str]:
     """Real time at ``rate`` samples per second (the paper scenario's Ts is 0.1 s)."""
     return ["--mode", "realtime", "--speedup", repr(rate * 0.1)]
-
-
-def completed(proc: subprocess.Popen[str] | subprocess.CompletedProcess[str], out: str,
-              err: str) -> dict[str, object]:  # fmt: skip
-    return {"returncode": proc.returncode, "stdout": out, "stderr": err}
 
 
 def wait_for(bus: can.BusABC, accept: Callable[[can.Message], bool], count: int = 1) -> float:
@@ -389,9 +382,8 @@ def check_filters() -> dict[str, object]:
 
 
 def main() -> int:
-    result_path, work = Path(sys.argv[1]), Path(sys.argv[2])
-    os.environ["PYTHONUNBUFFERED"] = "1"
-    checks: dict[str, Callable[[], dict[str, object]]] = {
+    work = Path(sys.argv[2])
+    checks: dict[str, Check] = {
         "filters": check_filters,
         "forged": lambda: check_forged(work),
         "stale": lambda: check_stale(work),
@@ -403,18 +395,7 @@ def main() -> int:
         "secoc": lambda: check_secoc(work),
     }
     only = set(os.environ.get("CANLOOP_FAULT_CHECKS", "").split(",")) - {""}
-    results: dict[str, object] = {}
-    for name, check in checks.items():
-        if only and name not in only:
-            continue
-        started = time.monotonic()
-        try:
-            results[name] = check()
-        except Exception as error:  # recorded, then asserted on by the host-side test
-            results[name] = {"error": f"{type(error).__name__}: {error}"}
-        results[name]["guest_seconds"] = time.monotonic() - started  # type: ignore[index]
-    result_path.write_text(json.dumps(results, indent=1))
-    return 0
+    return run_checks(checks, only)
 
 
 if __name__ == "__main__":

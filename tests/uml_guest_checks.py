@@ -6,7 +6,6 @@ Each check records what it saw; the host-side tests assert on it.
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import statistics
@@ -16,6 +15,7 @@ import time
 from pathlib import Path
 
 import can
+from uml_guest_support import run_checks
 
 CHANNEL = "vcan0"
 #: candump's socket receive buffer [bytes] (-r, as root past rmem_max): a loaded guest that
@@ -174,22 +174,14 @@ def check_canplayer(work: Path) -> dict[str, object]:
 
 
 def main() -> int:
-    result_path, work = Path(sys.argv[1]), Path(sys.argv[2])
-    results: dict[str, object] = {}
-    checks = {
+    work = Path(sys.argv[2])
+    return run_checks({
         "environment": check_environment,
         "round_trip": check_round_trip,
         "latency": check_latency,
         "candump": lambda: check_candump(work),
         "canplayer": lambda: check_canplayer(work),
-    }
-    for name, check in checks.items():
-        try:
-            results[name] = check()
-        except Exception as error:  # recorded, then asserted on by the host-side test
-            results[name] = {"error": f"{type(error).__name__}: {error}"}
-    result_path.write_text(json.dumps(results, indent=1))
-    return 0
+    })
 
 
 if __name__ == "__main__":
