@@ -69,7 +69,6 @@ class _StandInLoader(importlib.abc.Loader):
         for stand_in in (MF4Reader, MF4Writer):
             stand_in.__module__ = MODULE
         module.MF4Reader, module.MF4Writer = MF4Reader, MF4Writer
-        module.load_real = load  # type: ignore[attr-defined]
 
 
 def _execute(spec: ModuleSpec) -> ModuleType:

@@ -14,6 +14,7 @@ import shutil
 import struct
 import subprocess
 import tempfile
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -82,8 +83,20 @@ class Wine:
 
     @property
     def env(self) -> dict[str, str]:
-        return {**os.environ, "WINEPREFIX": str(self.prefix), "WINEDEBUG": "-all",
+        # Wine's error channel stays on (it goes to stderr, which a failed run shows)
+        return {**os.environ, "WINEPREFIX": str(self.prefix), "WINEDEBUG": "fixme-all",
                 "WINEDLLOVERRIDES": "mscoree,mshtml="}  # fmt: skip
+
+    def run_host(self, command: list[str], steps: int) -> list[list[float]]:
+        """``run_host`` under Wine, retried once if Wine itself fails: seen once in CI (exit
+        code and stderr lost, Wine's messages were off), never here in 35 runs under load. The
+        first failure is a warning with its exit code and Wine's errors, so a retry that hides
+        a real fault of the binary still shows; a second failure fails the test."""
+        try:
+            return run_host(["wine", *command], steps, env=self.env)
+        except AssertionError as first:
+            warnings.warn(f"Wine run failed once, retried: {first}", stacklevel=2)
+            return run_host(["wine", *command], steps, env=self.env)
 
     def start(self) -> None:
         # No pipes: Wine's background processes would inherit them (see test_fmu_platforms).
@@ -168,5 +181,5 @@ def run_host(command: list[str], steps: int, env: dict[str, str] | None = None
         out.seek(0)
         err.seek(0)
         stdout, stderr = out.read().decode(), err.read().decode()
-    assert completed.returncode == 0, stderr[-2000:]
+    assert completed.returncode == 0, f"exit code {completed.returncode}: {stderr[-2000:]}"
     return parse_host_output(stdout, steps)

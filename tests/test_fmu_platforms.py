@@ -249,7 +249,7 @@ def test_windows_binary_under_wine_matches_linux(
     library = Wine.path(binary_path(exchange_dirs[fmi_version], folder))
     arguments = host_arguments(fmi_version, library, token_of(exchange_fmus[fmi_version]), STEPS,
                                STEP_SIZE, PARAMETERS)  # fmt: skip
-    rows = run_host(["wine", str(hosts["x86_64-windows"]), *arguments], STEPS, env=wine.env)
+    rows = wine.run_host([str(hosts["x86_64-windows"]), *arguments], STEPS)
     assert_close(rows, _native_run(hosts, exchange_fmus, exchange_dirs, fmi_version))
 
 
