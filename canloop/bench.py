@@ -52,7 +52,7 @@ from can_bridge.faults import FaultSpec, FaultyBus
 from can_bridge.gateway import GatewayStats, PlantGateway
 from can_bridge.plausibility import PlausibilityCheck, ResolvedLimits
 from can_bridge.recorder import BusRecorder, SplitRecorder
-from canloop.options import resolve_auth
+from canloop.options import STARTUP_TIMEOUT, resolve_auth
 from canloop.sim import (
     PlantLike,
     RunResult,
@@ -93,7 +93,7 @@ class BenchOptions:
     separate_process: bool | None = None
     spawn_controller: bool = True
     stale_samples: int = 3
-    startup_timeout: float = 60.0
+    startup_timeout: float = STARTUP_TIMEOUT
     auth: Literal["on", "off"] | None = None
     """SecOC authentication of ControlCommand and BenchControl (docs/can.md); None: on for
     every interface but ``virtual`` (whose recorded golden logs carry no authenticator)."""

@@ -1,5 +1,6 @@
 """Parsing of repeated ``NAME=VALUE`` command-line options (gains, controller options, plant
-parameters) into typed values, with one-line errors."""
+parameters) into typed values, with one-line errors; the options and defaults the bench
+commands share with ``canloop.bench`` (authentication, the controller's start-up wait)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from core.errors import CanloopError
+
+STARTUP_TIMEOUT = 60.0
+"""s: how long `canloop run` waits for the controller process it spawns to say ready
+(``BenchOptions.startup_timeout``, ``--startup-timeout``)."""
 
 
 def parse_value(text: str) -> float | int | bool | str:

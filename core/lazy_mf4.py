@@ -1,8 +1,8 @@
 """Defer python-can's MF4 support until an ``.mf4`` file is opened.
 
 ``import can`` imports ``can.io.mf4`` eagerly, and that imports ``asammdf`` -- which brings
-pandas, pyarrow, sympy and canmatrix: about 2 s on every process start on this machine and
-12 s in a User-Mode Linux guest (``benchmarks/bench_startup.py``), paid by every
+pandas, pyarrow, sympy and canmatrix: seconds on every process start, tens of seconds in a
+User-Mode Linux guest (``benchmarks/bench_startup.py``, docs/bench.md), paid by every
 ``canloop controller`` and ``canloop plant`` even when no MF4 file is ever touched.
 
 `install()` puts a finder first on ``sys.meta_path`` that answers ``can.io.mf4`` with a module

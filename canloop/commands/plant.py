@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import argparse
 
-from canloop.commands.run import STARTUP_TIMEOUT, add_bench_arguments, run_bench_command
+from canloop.commands.run import add_bench_arguments, run_bench_command
 from canloop.commands.sim import add_run_arguments
+from canloop.options import STARTUP_TIMEOUT
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
@@ -18,5 +19,6 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                                    description=__doc__)
     add_run_arguments(parser)
     add_bench_arguments(parser)
+    # spawns no controller: the shared run_bench_command reads the default only
     parser.set_defaults(func=run_bench_command, spawn_controller=False,
                         startup_timeout=STARTUP_TIMEOUT)  # fmt: skip

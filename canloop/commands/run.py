@@ -21,12 +21,9 @@ from canloop.commands.sim import (
     show_progress,
 )
 from canloop.laws import LAW_HELP, law_argument
-from canloop.options import add_auth_arguments
+from canloop.options import STARTUP_TIMEOUT, add_auth_arguments
 from core.errors import CanloopError
 from core.interrupts import deferred_interrupts
-
-STARTUP_TIMEOUT = 60.0
-"""s: `canloop run`'s default wait for its controller process (`canloop plant` spawns none)."""
 
 
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
